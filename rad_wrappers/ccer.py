@@ -1,0 +1,3 @@
+"""Work in progress: CCERReward."""
+CCERReward = None
+VectorCCERReward = None

@@ -1,0 +1,28 @@
+"""Reward oracles ``R(s, a)`` for scoring neighbourhood states.
+
+- :class:`MujocoLocomotionReward`: Hopper, Walker2d, HalfCheetah, Ant (v5), analytic, in Rust.
+- :class:`HighwayReward`: highway-env kinematics observations, analytic.
+- :class:`LearnedRewardModel`: a small torch network fitted online, for any env.
+- :class:`CallableOracle`: a user function.
+- :func:`for_env`: the analytic oracle where one exists, the learned model otherwise.
+"""
+
+from rad_wrappers.oracles.base import RewardOracle, check_rewards
+from rad_wrappers.oracles.callable import CallableOracle
+from rad_wrappers.oracles.fidelity import Fidelity, measure_fidelity
+from rad_wrappers.oracles.highway import HighwayReward
+from rad_wrappers.oracles.learned import LearnedRewardModel
+from rad_wrappers.oracles.mujoco import MujocoLocomotionReward
+from rad_wrappers.oracles.selection import for_env
+
+__all__ = [
+    "RewardOracle",
+    "CallableOracle",
+    "HighwayReward",
+    "LearnedRewardModel",
+    "MujocoLocomotionReward",
+    "Fidelity",
+    "measure_fidelity",
+    "check_rewards",
+    "for_env",
+]

@@ -1,0 +1,78 @@
+"""The reward-oracle interface.
+
+A reward oracle answers ``R(s, a)`` for a batch of states the env is not in:
+``oracle(observations [M, ...], actions [M, ...]) -> rewards [M]``. CCER scores
+the K neighbours of the observed state with it (section 4.1 of the paper).
+
+Observations come in the env's own shape for Box spaces and flattened
+(``gymnasium.spaces.flatten``) for Dict and Tuple spaces.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+
+from rad_wrappers.error import OracleError
+
+
+class RewardOracle(ABC):
+    """Base class of reward oracles.
+
+    Subclasses implement :meth:`rewards`; calling the oracle checks the output's
+    shape and finiteness. ``exact`` says whether the oracle reproduces the env's
+    reward exactly (see each oracle's docstring for which terms are approximate).
+    """
+
+    exact: bool = False
+
+    def __call__(self, observations: Any, actions: Any) -> np.ndarray:
+        """Rewards ``[M]`` (float64) of ``M`` observation-action pairs."""
+        m = _batch_len(observations, "observations")
+        if _batch_len(actions, "actions") != m:
+            raise OracleError(
+                f"`actions` has {_batch_len(actions, 'actions')} rows but `observations` has {m}: "
+                "pass one action per observation",
+                "actions",
+            )
+        out = self.rewards(observations, actions)
+        return check_rewards(out, m, type(self).__name__)
+
+    @abstractmethod
+    def rewards(self, observations: Any, actions: Any) -> np.ndarray:
+        """Rewards ``[M]`` of ``M`` observation-action pairs (unchecked)."""
+
+    def update(self, observations: Any, actions: Any, rewards: np.ndarray) -> None:
+        """Observe real transitions ``(s, a, r)``; learned oracles fit on them. No-op by default."""
+        return None
+
+
+def _batch_len(x: Any, arg: str) -> int:
+    try:
+        return len(x)
+    except TypeError:
+        raise OracleError(f"`{arg}` must be a batch (an array with a leading batch axis), got {type(x).__name__}", arg) from None
+
+
+def check_rewards(out: Any, m: int, who: str) -> np.ndarray:
+    """``out`` as a float64 array of shape ``[m]``, or :class:`OracleError` naming ``who``."""
+    arr = np.asarray(out, dtype=np.float64)
+    if arr.shape != (m,):
+        if arr.size == m:
+            arr = arr.reshape(m)
+        else:
+            raise OracleError(
+                f"reward oracle {who} returned shape {arr.shape} for {m} observation-action pairs: "
+                f"it must return one reward per pair, shape ({m},)",
+                "oracle",
+            )
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise OracleError(
+            f"reward oracle {who} returned a non-finite reward ({arr[bad]}) at row {bad}: "
+            "it must return finite rewards",
+            "oracle",
+        )
+    return arr

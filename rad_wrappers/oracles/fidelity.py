@@ -1,0 +1,68 @@
+"""Fidelity of a reward oracle against the env's own reward, measured on rollouts.
+
+At each step the oracle is asked for ``R(z_t, a_t)`` of the observation the agent
+acted on and its action, and compared with the reward the env paid for that step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+
+from rad_wrappers.oracles.base import RewardOracle
+
+
+@dataclass(frozen=True)
+class Fidelity:
+    """Agreement of an oracle with the env reward over ``steps`` transitions."""
+
+    env_id: str
+    steps: int
+    episodes: int
+    correlation: float
+    max_abs_error: float
+    mean_abs_error: float
+    reward_std: float
+
+    def as_dict(self) -> dict[str, Any]:
+        """The figures as a plain dict."""
+        return asdict(self)
+
+
+def measure_fidelity(
+    env: gym.Env,
+    oracle: RewardOracle,
+    steps: int = 2000,
+    seed: int = 0,
+    policy: Callable[[Any], Any] | None = None,
+) -> Fidelity:
+    """Roll ``env`` for ``steps`` steps (random actions unless ``policy`` is given) and compare rewards.
+
+    Args:
+        env: the env (its reward is the reference).
+        oracle: the oracle under test.
+        steps: transitions to compare.
+        seed: seeds the env and the action space.
+        policy: maps an observation to an action; random actions by default.
+    """
+    env.action_space.seed(seed)
+    obs, _ = env.reset(seed=seed)
+    env_r, orc_r, episodes = [], [], 1
+    for _ in range(steps):
+        action = env.action_space.sample() if policy is None else policy(obs)
+        next_obs, reward, terminated, truncated, _ = env.step(action)
+        pred = oracle(np.asarray(obs)[None], np.asarray(action)[None])[0]
+        env_r.append(float(reward))
+        orc_r.append(float(pred))
+        obs = next_obs
+        if terminated or truncated:
+            obs, _ = env.reset()
+            episodes += 1
+    a, b = np.asarray(env_r), np.asarray(orc_r)
+    corr = float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else float("nan")
+    err = np.abs(a - b)
+    spec = env.spec.id if env.spec is not None else type(env.unwrapped).__name__
+    return Fidelity(spec, steps, episodes, corr, float(err.max()), float(err.mean()), float(a.std()))

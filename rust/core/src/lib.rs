@@ -1,0 +1,18 @@
+//! `rad-core`: the numeric core of rad-wrappers.
+//!
+//! Pure Rust (ndarray, rand, thiserror), no Python. It owns the arithmetic of
+//! Belaire et al., *Regret-based Defense in Adversarial Reinforcement Learning*
+//! (AAMAS 2024): L∞/L2 balls and projections, neighbourhood sampling
+//! `N(z) = {s : ‖s − z‖_p ≤ ε} ∩ bounds`, the per-step CCER regret reduction,
+//! and the analytic reward oracles used to score neighbours.
+
+pub mod ball;
+pub mod error;
+pub mod neighbourhood;
+pub mod oracles;
+pub mod regret;
+pub mod rng;
+
+pub use ball::{Ball, Mode, Norm};
+pub use error::{CoreError, CoreResult};
+pub use neighbourhood::{NeighbourhoodSampler, ObsScalar};

@@ -1,0 +1,420 @@
+//! Neighbourhood sampling: for each observation `z` (a row of `[N, D]`), `K`
+//! states inside `N(z) = {s : ‖s − z‖_p ≤ ε} ∩ [low, high]`, as `[N, K, D]`.
+//!
+//! Row `i` draws from stream `i` of the sampler's seed, so a vector-env member
+//! has a stream of its own and results do not depend on the thread count.
+//! Large batches are split over threads by rows.
+
+use crate::ball::{Ball, Mode};
+use crate::error::{CoreError, CoreResult};
+use crate::rng::{self, Stream};
+use ndarray::{Array3, ArrayView2};
+
+/// An observation element type: float32, float64, or uint8 pixels.
+pub trait ObsScalar: Copy + Send + Sync + 'static {
+    /// How many raw units one unit of `eps` is: 1 for floats, 255 for uint8
+    /// (eps is given in [0, 1] units for images, as the literature does).
+    const UNIT: f64;
+    /// Whether values are integers.
+    const INTEGER: bool;
+    /// The value as f64.
+    fn to_f64(self) -> f64;
+    /// The nearest representable value to `v` that is no farther from `centre`
+    /// than `v` is (rounding toward the centre), so stored samples never leave
+    /// the ball through rounding.
+    fn toward(v: f64, centre: f64) -> Self;
+}
+
+impl ObsScalar for f64 {
+    const UNIT: f64 = 1.0;
+    const INTEGER: bool = false;
+    #[inline]
+    fn to_f64(self) -> f64 {
+        self
+    }
+    #[inline]
+    fn toward(v: f64, _centre: f64) -> Self {
+        v
+    }
+}
+
+impl ObsScalar for f32 {
+    const UNIT: f64 = 1.0;
+    const INTEGER: bool = false;
+    #[inline]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    #[inline]
+    fn toward(v: f64, centre: f64) -> Self {
+        let r = v as f32;
+        let rd = r as f64;
+        if (rd - centre).abs() <= (v - centre).abs() {
+            r
+        } else if rd > v {
+            r.next_down()
+        } else {
+            r.next_up()
+        }
+    }
+}
+
+impl ObsScalar for u8 {
+    const UNIT: f64 = 255.0;
+    const INTEGER: bool = true;
+    #[inline]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    #[inline]
+    fn toward(v: f64, centre: f64) -> Self {
+        let r = if v >= centre { v.floor() } else { v.ceil() };
+        r.clamp(0.0, 255.0) as u8
+    }
+}
+
+/// Elements per call above which rows are split over threads.
+const PARALLEL_THRESHOLD: usize = 1 << 16;
+
+/// Draws `K` neighbours per observation inside the ball and the bounds.
+#[derive(Debug, Clone)]
+pub struct NeighbourhoodSampler {
+    ball: Ball,
+    k: usize,
+    mode: Mode,
+    include_centre: bool,
+    low: Vec<f64>,
+    high: Vec<f64>,
+    seed: u64,
+    streams: Vec<Stream>,
+}
+
+impl NeighbourhoodSampler {
+    /// A sampler for observations of `low.len()` features.
+    ///
+    /// `low`/`high` are the observation space's bounds in raw units (±inf where
+    /// unbounded). With `include_centre`, sample 0 of each row is the
+    /// observation itself and the other `k − 1` are drawn.
+    pub fn new(
+        ball: Ball,
+        k: usize,
+        mode: Mode,
+        include_centre: bool,
+        low: Vec<f64>,
+        high: Vec<f64>,
+        seed: u64,
+    ) -> CoreResult<Self> {
+        if k < 1 {
+            return Err(CoreError::invalid("k", "it is 0: ask for at least one neighbour (k >= 1)"));
+        }
+        if low.len() != high.len() {
+            return Err(CoreError::shape(
+                "high",
+                format!("{} bounds, as many as `low`", low.len()),
+                format!("{}", high.len()),
+            ));
+        }
+        if low.is_empty() {
+            return Err(CoreError::invalid("low", "the observation has no features"));
+        }
+        if let Some(j) = (0..low.len()).find(|&j| low[j].is_nan() || high[j].is_nan() || low[j] > high[j]) {
+            return Err(CoreError::invalid(
+                "low",
+                format!("bounds of feature {j} are [{}, {}]: need low <= high and no NaN", low[j], high[j]),
+            ));
+        }
+        ball.check_dim(low.len())?;
+        Ok(NeighbourhoodSampler { ball, k, mode, include_centre, low, high, seed, streams: Vec::new() })
+    }
+
+    /// Number of samples per observation.
+    pub fn k(&self) -> usize {
+        self.k
+    }
+
+    /// Number of features per observation.
+    pub fn dim(&self) -> usize {
+        self.low.len()
+    }
+
+    /// The ball.
+    pub fn ball(&self) -> &Ball {
+        &self.ball
+    }
+
+    /// The seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Restarts every stream from `seed`.
+    pub fn reseed(&mut self, seed: u64) {
+        self.seed = seed;
+        self.streams.clear();
+    }
+
+    fn ensure_streams(&mut self, n: usize) {
+        while self.streams.len() < n {
+            let i = self.streams.len() as u64;
+            self.streams.push(rng::stream(self.seed, i));
+        }
+    }
+
+    /// Checks shape, finiteness and bounds of a batch of observations.
+    fn check_obs<T: ObsScalar>(&self, obs: &ArrayView2<T>) -> CoreResult<()> {
+        let d = self.dim();
+        if obs.ncols() != d {
+            return Err(CoreError::shape(
+                "obs",
+                format!("[N, {d}] (flattened observations)"),
+                format!("{:?}", obs.shape()),
+            ));
+        }
+        for (i, row) in obs.outer_iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                let v = v.to_f64();
+                if v.is_nan() {
+                    return Err(CoreError::invalid("obs", format!("row {i}, feature {j} is NaN")));
+                }
+                if v < self.low[j] || v > self.high[j] {
+                    return Err(CoreError::OutOfBounds {
+                        arg: "obs",
+                        row: i,
+                        feature: j,
+                        value: v,
+                        low: self.low[j],
+                        high: self.high[j],
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `[N, K, D]` neighbours of the `[N, D]` observations; row `i` draws from stream `i`.
+    pub fn sample<T: ObsScalar>(&mut self, obs: ArrayView2<T>) -> CoreResult<Array3<T>> {
+        self.check_obs(&obs)?;
+        let (n, d, k) = (obs.nrows(), self.dim(), self.k);
+        self.ensure_streams(n);
+        let obs = obs.as_standard_layout();
+        let src = obs.as_slice().unwrap_or(&[]);
+        let mut out = vec![T::toward(0.0, 0.0); n * k * d];
+        let job = RowJob { ball: &self.ball, mode: self.mode, include_centre: self.include_centre, k, d, low: &self.low, high: &self.high };
+        let threads = if n * k * d >= PARALLEL_THRESHOLD && n > 1 {
+            std::thread::available_parallelism().map_or(1, |t| t.get()).min(n)
+        } else {
+            1
+        };
+        let streams = &mut self.streams[..n];
+        if threads <= 1 {
+            job.rows(src, &mut out, streams);
+        } else {
+            let per = n.div_ceil(threads);
+            std::thread::scope(|scope| {
+                for ((s, o), st) in src.chunks(per * d).zip(out.chunks_mut(per * k * d)).zip(streams.chunks_mut(per)) {
+                    let job = &job;
+                    scope.spawn(move || job.rows(s, o, st));
+                }
+            });
+        }
+        Array3::from_shape_vec((n, k, d), out).map_err(|e| CoreError::invalid("obs", e.to_string()))
+    }
+}
+
+/// The per-row work, shared by the serial and threaded paths.
+struct RowJob<'a> {
+    ball: &'a Ball,
+    mode: Mode,
+    include_centre: bool,
+    k: usize,
+    d: usize,
+    low: &'a [f64],
+    high: &'a [f64],
+}
+
+impl RowJob<'_> {
+    fn rows<T: ObsScalar>(&self, src: &[T], out: &mut [T], streams: &mut [Stream]) {
+        let mut offset = vec![0.0; self.d];
+        for ((centre, block), rng) in src.chunks(self.d).zip(out.chunks_mut(self.k * self.d)).zip(streams.iter_mut()) {
+            for (s, sample) in block.chunks_mut(self.d).enumerate() {
+                if s == 0 && self.include_centre {
+                    sample.copy_from_slice(centre);
+                    continue;
+                }
+                self.ball.draw_offset(rng, self.mode, T::UNIT, T::INTEGER, &mut offset);
+                for j in 0..self.d {
+                    let c = centre[j].to_f64();
+                    let v = (c + offset[j]).clamp(self.low[j], self.high[j]);
+                    sample[j] = T::toward(v, c);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ball::Norm;
+    use ndarray::Array2;
+
+    fn sampler(norm: Norm, eps: Vec<f64>, mode: Mode, d: usize, lo: f64, hi: f64, k: usize) -> NeighbourhoodSampler {
+        let ball = Ball::new(norm, eps).unwrap_or_else(|e| unreachable!("{e}"));
+        NeighbourhoodSampler::new(ball, k, mode, false, vec![lo; d], vec![hi; d], 42).unwrap_or_else(|e| unreachable!("{e}"))
+    }
+
+    fn check_inside<T: ObsScalar>(s: &NeighbourhoodSampler, obs: &Array2<T>, out: &Array3<T>) {
+        for i in 0..obs.nrows() {
+            let c: Vec<f64> = obs.row(i).iter().map(|v| v.to_f64()).collect();
+            for k in 0..s.k() {
+                let p: Vec<f64> = out.slice(ndarray::s![i, k, ..]).iter().map(|v| v.to_f64()).collect();
+                assert!(s.ball().contains(&c, &p, T::UNIT, 1e-12), "row {i} sample {k} outside ball: {c:?} {p:?}");
+                for (j, v) in p.iter().enumerate() {
+                    assert!(*v >= s.low[j] && *v <= s.high[j], "outside bounds");
+                }
+            }
+        }
+    }
+
+    /// Property: every sample lies inside the ball and the bounds, for both
+    /// norms, both modes, scalar and per-feature radii, and all three dtypes.
+    #[test]
+    fn samples_inside_ball_and_bounds_all_dtypes() {
+        let mut r = rng::stream(9, 9);
+        for trial in 0..40 {
+            let d = 1 + trial % 7;
+            let n = 1 + trial % 5;
+            for norm in [Norm::Linf, Norm::L2] {
+                for mode in [Mode::Uniform, Mode::Sign] {
+                    let per_feature: Vec<f64> = (0..d).map(|_| 0.3 * rng::unit(&mut r)).collect();
+                    for eps in [vec![0.05 + 0.2 * rng::unit(&mut r)], per_feature] {
+                        let mut s = sampler(norm, eps.clone(), mode, d, -1.0, 1.0, 7);
+                        let obs64 = Array2::from_shape_fn((n, d), |_| rng::symmetric_unit(&mut r));
+                        let out = s.sample(obs64.view()).unwrap_or_else(|e| unreachable!("{e}"));
+                        check_inside(&s, &obs64, &out);
+                        let obs32 = obs64.mapv(|v| v as f32);
+                        let out = s.sample(obs32.view()).unwrap_or_else(|e| unreachable!("{e}"));
+                        check_inside(&s, &obs32, &out);
+                        let mut s8 = sampler(norm, eps.iter().map(|e| e / 10.0).collect(), mode, d, 0.0, 255.0, 7);
+                        let obs8 = Array2::from_shape_fn((n, d), |_| (rng::unit(&mut r) * 256.0).floor().min(255.0) as u8);
+                        let out = s8.sample(obs8.view()).unwrap_or_else(|e| unreachable!("{e}"));
+                        check_inside(&s8, &obs8, &out);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn same_seed_same_samples_and_rows_have_own_streams() {
+        let obs = Array2::from_shape_fn((3, 4), |(i, j)| (i as f64 - j as f64) * 0.1);
+        let mut a = sampler(Norm::Linf, vec![0.1], Mode::Uniform, 4, -5.0, 5.0, 5);
+        let mut b = a.clone();
+        assert_eq!(a.sample(obs.view()).ok(), b.sample(obs.view()).ok());
+        // Row 0 of a 1-row batch equals row 0 of a 3-row batch from a fresh sampler.
+        let mut c = sampler(Norm::Linf, vec![0.1], Mode::Uniform, 4, -5.0, 5.0, 5);
+        let mut d = c.clone();
+        let one = c.sample(obs.slice(ndarray::s![0..1, ..])).unwrap_or_else(|e| unreachable!("{e}"));
+        let three = d.sample(obs.view()).unwrap_or_else(|e| unreachable!("{e}"));
+        assert_eq!(one.slice(ndarray::s![0, .., ..]), three.slice(ndarray::s![0, .., ..]));
+        assert_ne!(three.slice(ndarray::s![1, 0, ..]).to_vec(), three.slice(ndarray::s![0, 0, ..]).to_vec());
+    }
+
+    #[test]
+    fn threaded_equals_serial() {
+        let (n, d) = (64, 1200);
+        let obs = Array2::from_shape_fn((n, d), |(i, j)| ((i * 31 + j) % 17) as f32 / 17.0);
+        let mut a = sampler(Norm::L2, vec![0.2], Mode::Uniform, d, -1.0, 2.0, 10);
+        let big = a.sample(obs.view()).unwrap_or_else(|e| unreachable!("{e}"));
+        // Row by row goes down the serial path (n = 1 never splits).
+        let mut b = sampler(Norm::L2, vec![0.2], Mode::Uniform, d, -1.0, 2.0, 10);
+        b.ensure_streams(n);
+        for i in 0..n {
+            let mut one = b.clone();
+            one.streams = vec![b.streams[i].clone()];
+            let row = one.sample(obs.slice(ndarray::s![i..i + 1, ..])).unwrap_or_else(|e| unreachable!("{e}"));
+            assert_eq!(row.slice(ndarray::s![0, .., ..]), big.slice(ndarray::s![i, .., ..]));
+        }
+    }
+
+    #[test]
+    fn include_centre_and_sign_mode_hit_corners() {
+        let ball = Ball::new(Norm::Linf, vec![0.25]).unwrap_or_else(|e| unreachable!("{e}"));
+        let mut s = NeighbourhoodSampler::new(ball, 4, Mode::Sign, true, vec![-9.0; 3], vec![9.0; 3], 1)
+            .unwrap_or_else(|e| unreachable!("{e}"));
+        let obs = Array2::<f64>::from_shape_vec((1, 3), vec![0.5, 1.0, -2.0]).unwrap_or_else(|e| unreachable!("{e}"));
+        let out = s.sample(obs.view()).unwrap_or_else(|e| unreachable!("{e}"));
+        assert_eq!(out.slice(ndarray::s![0, 0, ..]), obs.row(0));
+        for k in 1..4 {
+            for j in 0..3 {
+                assert!(((out[[0, k, j]] - obs[[0, j]]).abs() - 0.25_f64).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        let ball = Ball::new(Norm::Linf, vec![0.1]).unwrap_or_else(|e| unreachable!("{e}"));
+        assert!(matches!(
+            NeighbourhoodSampler::new(ball.clone(), 0, Mode::Uniform, false, vec![0.0], vec![1.0], 0),
+            Err(CoreError::InvalidValue { arg: "k", .. })
+        ));
+        let bad = Ball::new(Norm::Linf, vec![0.1, 0.2]).unwrap_or_else(|e| unreachable!("{e}"));
+        assert!(matches!(
+            NeighbourhoodSampler::new(bad, 3, Mode::Uniform, false, vec![0.0; 3], vec![1.0; 3], 0),
+            Err(CoreError::Shape { arg: "eps", .. })
+        ));
+        let mut s = sampler(Norm::Linf, vec![0.1], Mode::Uniform, 2, 0.0, 1.0, 3);
+        let wrong = Array2::<f64>::zeros((2, 3));
+        assert!(matches!(s.sample(wrong.view()), Err(CoreError::Shape { arg: "obs", .. })));
+        let nan = Array2::from_elem((1, 2), f64::NAN);
+        assert!(matches!(s.sample(nan.view()), Err(CoreError::InvalidValue { arg: "obs", .. })));
+        let out = Array2::from_elem((1, 2), 2.0);
+        assert!(matches!(s.sample(out.view()), Err(CoreError::OutOfBounds { feature: 0, .. })));
+    }
+
+    /// Uniform L∞ marginals: a chi-square goodness-of-fit test on 20 bins of
+    /// each feature's offset; the 99.9 % critical value for 19 degrees of
+    /// freedom is 43.8.
+    #[test]
+    fn uniform_marginals_pass_chi_square() {
+        for norm in [Norm::Linf] {
+            let d = 5;
+            let mut s = sampler(norm, vec![0.5], Mode::Uniform, d, -10.0, 10.0, 2000);
+            let obs = Array2::<f64>::zeros((4, d));
+            let out = s.sample(obs.view()).unwrap_or_else(|e| unreachable!("{e}"));
+            for j in 0..d {
+                let mut bins = [0usize; 20];
+                for v in out.slice(ndarray::s![.., .., j]).iter() {
+                    let b = (((v + 0.5) / 1.0) * 20.0).floor().clamp(0.0, 19.0) as usize;
+                    bins[b] += 1;
+                }
+                let n: usize = bins.iter().sum();
+                let expect = n as f64 / 20.0;
+                let chi2: f64 = bins.iter().map(|&c| (c as f64 - expect).powi(2) / expect).sum();
+                assert!(chi2 < 43.8, "feature {j}: chi2 {chi2}");
+            }
+        }
+    }
+
+    /// Uniform in the L2 ball: the radius r has P(r ≤ t) = t^D; test the
+    /// distribution of (r/ε)^D against uniform with chi-square.
+    #[test]
+    fn uniform_l2_radii_pass_chi_square() {
+        let d = 3;
+        let mut s = sampler(Norm::L2, vec![0.5], Mode::Uniform, d, -10.0, 10.0, 4000);
+        let obs = Array2::<f64>::zeros((2, d));
+        let out = s.sample(obs.view()).unwrap_or_else(|e| unreachable!("{e}"));
+        let mut bins = [0usize; 20];
+        for row in out.outer_iter() {
+            for p in row.outer_iter() {
+                let r = p.iter().map(|x| x * x).sum::<f64>().sqrt() / 0.5;
+                bins[((r.powi(d as i32)) * 20.0).floor().clamp(0.0, 19.0) as usize] += 1;
+            }
+        }
+        let n: usize = bins.iter().sum();
+        let expect = n as f64 / 20.0;
+        let chi2: f64 = bins.iter().map(|&c| (c as f64 - expect).powi(2) / expect).sum();
+        assert!(chi2 < 43.8, "chi2 {chi2}");
+    }
+}

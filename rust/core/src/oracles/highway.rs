@@ -1,0 +1,1 @@
+//! highway-env kinematics rewards (filled in by the oracle work).

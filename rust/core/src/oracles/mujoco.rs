@@ -1,0 +1,1 @@
+//! MuJoCo locomotion rewards (filled in by the oracle work).

@@ -1,0 +1,19 @@
+//! Python bindings of `rad-core`, built as `rad_wrappers._core`. Thin: each
+//! function converts its arguments, calls the core inside `py.detach` where the
+//! work is heavy, and maps `CoreError` onto `rad_wrappers.error`.
+
+use pyo3::prelude::*;
+
+mod error;
+mod neighbourhood;
+mod oracles;
+mod regret;
+
+#[pymodule(gil_used = false)]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<neighbourhood::NeighbourhoodKernel>()?;
+    m.add_function(wrap_pyfunction!(regret::ccer_regret, m)?)?;
+    oracles::register(m)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,13 @@
+//! Bindings of the analytic reward oracles.
+
+use pyo3::prelude::*;
+
+mod highway;
+mod mujoco;
+
+/// Adds the oracle classes and functions to the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    mujoco::register(m)?;
+    highway::register(m)?;
+    Ok(())
+}
