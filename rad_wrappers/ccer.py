@@ -1,3 +1,350 @@
-"""Work in progress: CCERReward."""
-CCERReward = None
-VectorCCERReward = None
+"""The CCER regret signal as Gymnasium wrappers (section 4.1 of the paper).
+
+At each step the agent acted on observation ``z_t`` with action ``a_t``; the
+wrapper scores ``K`` neighbours ``s ∈ N(z_t)`` with a reward oracle and computes
+the contradictory regret
+
+    ``ccer_regret = R(z_t, a_t) − min_{s ∈ N(z_t)} R(s, a_t)``
+
+where ``R(z_t, a_t)`` is the env's own reward (or the oracle's). ``z_t`` itself
+belongs to ``N(z_t)``, so the minimum runs over the K samples and ``z_t`` and the
+regret is never negative, even where the oracle's errors would say otherwise.
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.core import ActType, ObsType
+from gymnasium.vector import VectorEnv, VectorWrapper
+from gymnasium.vector.utils import iterate
+from gymnasium.vector.vector_env import ArrayType, AutoresetMode
+
+from rad_wrappers import _core
+from rad_wrappers.error import InvalidArgumentError, OracleError, UnknownChoiceError
+from rad_wrappers.neighbourhood import NeighbourhoodSampler, resolve_seed
+from rad_wrappers.oracles.base import RewardOracle
+
+__all__ = ["CCERReward", "VectorCCERReward", "RegretSignal"]
+
+_OUTPUTS = ("regret", "utility")
+_SOURCES = ("env", "oracle")
+
+
+def _episode_seed(seed: int, reset_seed: int) -> int:
+    """The sampler seed for an episode started by ``reset(seed=reset_seed)``."""
+    return int(np.random.SeedSequence([seed, reset_seed]).generate_state(1, np.uint64)[0])
+
+
+class RegretSignal:
+    """The per-step CCER computation shared by :class:`CCERReward` and :class:`VectorCCERReward`.
+
+    One Rust call draws the neighbourhoods of a whole batch of observations, one
+    oracle call scores all ``N·K`` neighbours, one Rust call reduces them.
+
+    Args:
+        observation_space: the space of one observation.
+        oracle: the reward oracle ``R(s, a)``.
+        eps, k, norm, mode, seed: as for :class:`~rad_wrappers.NeighbourhoodSampler`.
+        reward_source: ``"env"`` (``R(z_t, a_t)`` is the env's reward) or ``"oracle"``.
+        update_oracle: feed the real transitions to ``oracle.update`` (learned oracles fit on them).
+    """
+
+    def __init__(
+        self,
+        observation_space: gym.Space[Any],
+        oracle: RewardOracle,
+        eps: float | np.ndarray,
+        k: int,
+        norm: str,
+        mode: str,
+        seed: int | None,
+        reward_source: str,
+        update_oracle: bool,
+    ) -> None:
+        if not callable(oracle):
+            raise OracleError(
+                f"`oracle` must be a RewardOracle or a callable (obs, actions) -> rewards, got {type(oracle).__name__}; "
+                "pass rad_wrappers.oracles.for_env(env) or 'auto'",
+                "oracle",
+            )
+        if not isinstance(oracle, RewardOracle):
+            from rad_wrappers.oracles.callable import CallableOracle
+
+            oracle = CallableOracle(oracle)
+        if reward_source not in _SOURCES:
+            raise UnknownChoiceError(f"unknown reward_source {reward_source!r}: choose one of {_SOURCES}", "reward_source")
+        self.oracle = oracle
+        self.sampler = NeighbourhoodSampler(observation_space, eps, k=k, norm=norm, mode=mode, seed=seed)
+        self.base_seed = self.sampler.seed
+        self.reward_source = reward_source
+        self.update_oracle = bool(update_oracle)
+
+    def reseed(self, reset_seed: int) -> None:
+        """Restart the neighbourhood streams for an episode begun with ``reset(seed=reset_seed)``."""
+        self.sampler.reseed(_episode_seed(self.base_seed, reset_seed))
+
+    def _oracle_view(self, flat: np.ndarray) -> np.ndarray:
+        """Flattened rows ``[M, D]`` in the shape oracles take: the env's own for Box spaces."""
+        if self.sampler.flattened:
+            return flat
+        return flat.reshape((flat.shape[0],) + self.sampler.obs_shape)
+
+    def compute(
+        self, observations: Any, actions: np.ndarray, env_rewards: np.ndarray, valid: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
+        """Regret of a batch of ``N`` transitions.
+
+        Args:
+            observations: the ``N`` observations the agent acted on (a batch, or a list of dicts/tuples).
+            actions: the ``N`` actions taken.
+            env_rewards: the ``N`` rewards the env paid.
+            valid: which rows are real transitions (an autoreset step is not); only those reach ``oracle.update``.
+
+        Returns:
+            ``ccer_regret``, ``neighbour_reward_min`` and ``observed_reward`` (``R(z_t, a_t)``), each ``[N]``.
+        """
+        flat, _ = self.sampler.flat_batch(observations)
+        if flat.shape[0] != len(actions):
+            flat = flat.reshape(len(actions), -1)
+        n, k = flat.shape[0], self.sampler.k
+        neighbours = self.sampler._kernel.sample(flat).reshape(n * k, -1)
+        actions = np.asarray(actions)
+        repeated = np.repeat(actions, k, axis=0)
+        nb_rewards = self.oracle(self._oracle_view(neighbours), repeated).reshape(n, k)
+        env_rewards = np.asarray(env_rewards, dtype=np.float64).reshape(n)
+        if self.reward_source == "oracle":
+            observed = self.oracle(self._oracle_view(flat), actions)
+        else:
+            observed = env_rewards
+        # z_t ∈ N(z_t): its own reward joins the minimum, so the regret is >= 0.
+        scored = np.concatenate([nb_rewards, observed[:, None]], axis=1)
+        regret, nb_min = _core.ccer_regret(np.ascontiguousarray(observed), np.ascontiguousarray(scored))
+        if self.update_oracle:
+            rows = slice(None) if valid is None else np.asarray(valid, dtype=bool)
+            if valid is None or rows.any():  # type: ignore[union-attr]
+                self.oracle.update(self._oracle_view(flat)[rows], actions[rows], env_rewards[rows])
+        return {"ccer_regret": regret, "neighbour_reward_min": nb_min, "observed_reward": observed}
+
+
+def _check_output(output: str, beta: float) -> None:
+    if output not in _OUTPUTS:
+        raise UnknownChoiceError(f"unknown output {output!r}: choose one of {_OUTPUTS}", "output")
+    if isinstance(beta, bool) or not isinstance(beta, numbers.Real) or not np.isfinite(beta):
+        raise InvalidArgumentError(f"`beta` must be a finite number (the caution weight), got {beta!r}", "beta")
+
+
+def _resolve_oracle(oracle: Any, env: Any) -> Any:
+    if isinstance(oracle, str):
+        if oracle != "auto":
+            raise UnknownChoiceError(f"unknown oracle {oracle!r}: pass a RewardOracle, a callable, or 'auto'", "oracle")
+        from rad_wrappers.oracles.selection import for_env
+
+        return for_env(env)
+    return oracle
+
+
+class CCERReward(gym.Wrapper[ObsType, ActType, ObsType, ActType], gym.utils.RecordConstructorArgs):
+    """Adds the CCER regret to each step: as the reward, or subtracted from it.
+
+    ``info`` always carries ``env_reward`` (the env's own reward), ``ccer_regret`` and
+    ``neighbour_reward_min`` (the smallest reward over ``N(z_t)``), so nothing of the
+    env's signal is lost whichever ``output`` is chosen.
+
+    Args:
+        env: the env.
+        oracle: the reward oracle scoring neighbour states: a
+            :class:`~rad_wrappers.oracles.RewardOracle`, a callable ``(obs, actions) -> rewards``,
+            or ``"auto"`` for :func:`rad_wrappers.oracles.for_env`.
+        eps: neighbourhood radius (scalar or per feature; [0, 1] units for uint8 images).
+        k: neighbours sampled per step (the paper uses 10).
+        norm: ``"linf"`` (the paper's) or ``"l2"``.
+        output: ``"regret"`` returns the regret as the reward (what RAD-DRN minimises);
+            ``"utility"`` returns ``reward − beta·regret``.
+        beta: the caution weight of ``"utility"``.
+        seed: seed of the neighbourhood streams; ``reset(seed=s)`` restarts them from
+            (seed, s), so a seeded reset replays the same regrets.
+        mode: ``"uniform"`` or ``"sign"`` sampling (see the sampler).
+        reward_source: ``R(z_t, a_t)`` from the ``"env"`` (default) or the ``"oracle"``.
+        update_oracle: feed each real transition to ``oracle.update``; set to ``False`` to
+            freeze a learned oracle for evaluation.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import numpy as np
+        >>> import rad_wrappers as rw
+        >>> env = gym.make("CartPole-v1")
+        >>> oracle = rw.oracles.CallableOracle(lambda obs, act: 1.0 - np.abs(obs[:, 2]))
+        >>> env = rw.CCERReward(env, oracle, eps=0.05, k=10, seed=0)
+        >>> obs, _ = env.reset(seed=0)
+        >>> obs, regret, *_, info = env.step(0)
+        >>> bool(regret == info["ccer_regret"] >= 0), info["env_reward"]
+        (True, 1.0)
+    """
+
+    def __init__(
+        self,
+        env: gym.Env[ObsType, ActType],
+        oracle: Any,
+        eps: float | np.ndarray,
+        k: int = 10,
+        norm: str = "linf",
+        output: str = "regret",
+        beta: float = 1.0,
+        seed: int | None = None,
+        mode: str = "uniform",
+        reward_source: str = "env",
+        update_oracle: bool = True,
+    ) -> None:
+        seed = resolve_seed(seed)
+        gym.utils.RecordConstructorArgs.__init__(
+            self, oracle=oracle, eps=eps, k=k, norm=norm, output=output, beta=beta, seed=seed,
+            mode=mode, reward_source=reward_source, update_oracle=update_oracle,
+        )  # fmt: skip
+        gym.Wrapper.__init__(self, env)
+        _check_output(output, beta)
+        self.output = output
+        self.beta = float(beta)
+        self.signal = RegretSignal(
+            env.observation_space, _resolve_oracle(oracle, env), eps, k, norm, mode, seed, reward_source, update_oracle
+        )
+        self._last_obs: Any = None
+
+    @property
+    def oracle(self) -> RewardOracle:
+        """The reward oracle."""
+        return self.signal.oracle
+
+    @property
+    def sampler(self) -> NeighbourhoodSampler:
+        """The neighbourhood sampler."""
+        return self.signal.sampler
+
+    @property
+    def update_oracle(self) -> bool:
+        """Whether real transitions are fed to the oracle (freeze it for evaluation with ``False``)."""
+        return self.signal.update_oracle
+
+    @update_oracle.setter
+    def update_oracle(self, value: bool) -> None:
+        self.signal.update_oracle = bool(value)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[ObsType, dict[str, Any]]:
+        """Resets the env; a seeded reset also restarts the neighbourhood streams."""
+        obs, info = self.env.reset(seed=seed, options=options)
+        if seed is not None:
+            self.signal.reseed(seed)
+        self._last_obs = obs
+        return obs, info
+
+    def step(self, action: ActType) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Steps the env and returns the regret (or the utility) as the reward."""
+        if self._last_obs is None:
+            raise gym.error.ResetNeeded("call reset() before step() on a CCERReward env")
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        act = np.asarray(action)[None]
+        out = self.signal.compute(self._batch(self._last_obs), act, np.asarray([float(reward)]))
+        regret = float(out["ccer_regret"][0])
+        info = dict(info)
+        info["env_reward"] = float(reward)
+        info["ccer_regret"] = regret
+        info["neighbour_reward_min"] = float(out["neighbour_reward_min"][0])
+        self._last_obs = obs
+        new_reward = regret if self.output == "regret" else float(reward) - self.beta * regret
+        return obs, new_reward, terminated, truncated, info
+
+    def _batch(self, obs: Any) -> Any:
+        return [obs] if isinstance(obs, (dict, tuple)) else np.asarray(obs)[None]
+
+
+class VectorCCERReward(VectorWrapper, gym.utils.RecordConstructorArgs):
+    """:class:`CCERReward` for a Gymnasium ``VectorEnv``: all members in one Rust call per step.
+
+    Member ``i`` draws its neighbours from a random stream of its own. With the default
+    next-step autoreset, the step that resets a finished member carries no transition,
+    so its regret is 0. ``infos`` carries ``env_reward``, ``ccer_regret`` and
+    ``neighbour_reward_min`` as arrays over the members.
+
+    Args:
+        env: the vector env.
+        oracle, eps, k, norm, output, beta, seed, mode, reward_source, update_oracle:
+            as for :class:`CCERReward`; the oracle must take batches (all built-in ones do).
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import numpy as np
+        >>> import rad_wrappers as rw
+        >>> envs = gym.make_vec("CartPole-v1", num_envs=3, vectorization_mode="sync")
+        >>> oracle = rw.oracles.CallableOracle(lambda obs, act: 1.0 - np.abs(obs[:, 2]))
+        >>> envs = rw.VectorCCERReward(envs, oracle, eps=0.05, seed=0)
+        >>> obs, _ = envs.reset(seed=0)
+        >>> obs, regret, *_, infos = envs.step(np.zeros(3, dtype=np.int64))
+        >>> regret.shape, bool(np.all(regret >= 0))
+        ((3,), True)
+        >>> envs.close()
+    """
+
+    def __init__(
+        self,
+        env: VectorEnv[ObsType, ActType, ArrayType],
+        oracle: Any,
+        eps: float | np.ndarray,
+        k: int = 10,
+        norm: str = "linf",
+        output: str = "regret",
+        beta: float = 1.0,
+        seed: int | None = None,
+        mode: str = "uniform",
+        reward_source: str = "env",
+        update_oracle: bool = True,
+    ) -> None:
+        seed = resolve_seed(seed)
+        gym.utils.RecordConstructorArgs.__init__(
+            self, oracle=oracle, eps=eps, k=k, norm=norm, output=output, beta=beta, seed=seed,
+            mode=mode, reward_source=reward_source, update_oracle=update_oracle,
+        )  # fmt: skip
+        VectorWrapper.__init__(self, env)
+        _check_output(output, beta)
+        self.output = output
+        self.beta = float(beta)
+        self.signal = RegretSignal(
+            env.single_observation_space, _resolve_oracle(oracle, env), eps, k, norm, mode, seed, reward_source, update_oracle
+        )
+        self._autoreset_mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+        self._last_obs: Any = None
+        self._resetting = np.zeros(self.num_envs, dtype=bool)
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None) -> tuple[ObsType, dict[str, Any]]:
+        """Resets the members; a seeded reset also restarts the neighbourhood streams."""
+        obs, info = self.env.reset(seed=seed, options=options)
+        if seed is not None:
+            first = seed if isinstance(seed, int) else int(seed[0] if seed[0] is not None else 0)
+            self.signal.reseed(first)
+        self._last_obs = obs
+        self._resetting[:] = False
+        return obs, info
+
+    def step(self, actions: ActType) -> tuple[ObsType, ArrayType, ArrayType, ArrayType, dict[str, Any]]:
+        """Steps all members; one neighbourhood draw and one oracle call for the batch."""
+        if self._last_obs is None:
+            raise gym.error.ResetNeeded("call reset() before step() on a VectorCCERReward env")
+        obs, rewards, terminated, truncated, infos = self.env.step(actions)
+        rewards = np.asarray(rewards, dtype=np.float64)
+        last = self._last_obs
+        if isinstance(self.single_observation_space, (gym.spaces.Dict, gym.spaces.Tuple)):
+            last = list(iterate(self.observation_space, last))
+        out = self.signal.compute(last, np.asarray(actions), rewards, valid=~self._resetting)
+        regret = np.where(self._resetting, 0.0, out["ccer_regret"])
+        nb_min = np.where(self._resetting, rewards, out["neighbour_reward_min"])
+        infos = dict(infos)
+        infos["env_reward"] = rewards
+        infos["ccer_regret"] = regret
+        infos["neighbour_reward_min"] = nb_min
+        self._last_obs = obs
+        if self._autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._resetting = np.logical_or(terminated, truncated)
+        new = regret if self.output == "regret" else rewards - self.beta * regret
+        return obs, new, terminated, truncated, infos

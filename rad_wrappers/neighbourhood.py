@@ -112,6 +112,8 @@ class NeighbourhoodSampler:
         self.mode = mode.lower()
         self.include_centre = bool(include_centre)
         self.seed = resolve_seed(seed)
+        self._shape = self.obs_shape if not self.flattened else (self.dim,)
+        self._single_out = (self.k,) + self._shape
         low = np.asarray(box.low, dtype=np.float64).reshape(-1)
         high = np.asarray(box.high, dtype=np.float64).reshape(-1)
         self._kernel = _core.NeighbourhoodKernel(
@@ -174,6 +176,12 @@ class NeighbourhoodSampler:
             ``[K, *obs_shape]`` for one observation, ``[N, K, *obs_shape]`` for a batch,
             in the space's dtype (flattened ``[.., K, D]`` for Dict/Tuple spaces).
         """
+        if type(obs) is np.ndarray and obs.dtype == self.dtype and obs.flags.c_contiguous:
+            # Fast path (one observation or a batch, already in the space's dtype).
+            if obs.shape == self._shape:
+                return self._kernel.sample(obs.reshape(1, self.dim)).reshape(self._single_out)
+            if obs.shape[1:] == self._shape:
+                return self._kernel.sample(obs.reshape(obs.shape[0], self.dim)).reshape((obs.shape[0], self.k) + self._shape)
         flat, single = self.flat_batch(obs)
         out = self._kernel.sample(flat)
         shape = self.obs_shape if not self.flattened else (self.dim,)

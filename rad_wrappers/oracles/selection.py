@@ -1,10 +1,57 @@
-"""Work in progress: for_env."""
+"""Choosing a reward oracle for an env."""
 
 from __future__ import annotations
 
 from typing import Any
 
+from rad_wrappers.error import InvalidArgumentError
+from rad_wrappers.oracles.base import RewardOracle
+from rad_wrappers.oracles.highway import HighwayReward
+from rad_wrappers.oracles.learned import LearnedRewardModel
+from rad_wrappers.oracles.mujoco import MujocoLocomotionReward
 
-def for_env(env: Any, **kwargs: Any) -> Any:
-    """Not yet implemented."""
-    raise NotImplementedError
+__all__ = ["for_env"]
+
+_ANALYTIC = (MujocoLocomotionReward, HighwayReward)
+
+
+def for_env(env: Any, **kwargs: Any) -> RewardOracle:
+    """The analytic reward oracle where one exists for ``env``, a :class:`LearnedRewardModel` otherwise.
+
+    The candidates, in order: :class:`MujocoLocomotionReward`, then :class:`HighwayReward`; the
+    first whose ``supports(env)`` says yes is built as ``cls(env)``. Otherwise the learned model
+    is built for the env's observation and action spaces (a vector env's single-member spaces).
+
+    Args:
+        env: a gymnasium ``Env`` (possibly wrapped) or ``VectorEnv``.
+        **kwargs: arguments of :class:`LearnedRewardModel` (``hidden``, ``lr``, ``seed``, ...);
+            they configure the learned fallback only, and are ignored when an analytic oracle is chosen.
+
+    Returns:
+        The oracle; check ``oracle.exact`` and, for the learned model, ``oracle.is_fitted``.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> from rad_wrappers.oracles import for_env
+        >>> env = gym.make("CartPole-v1")
+        >>> oracle = for_env(env, seed=0)
+        >>> type(oracle).__name__, oracle.is_fitted
+        ('LearnedRewardModel', False)
+    """
+    for cls in _ANALYTIC:
+        supports = getattr(cls, "supports", None)
+        if supports is not None and supports(env):
+            return cls(env)
+    obs_space, act_space = _spaces(env, "observation_space"), _spaces(env, "action_space")
+    if obs_space is None or act_space is None:
+        raise InvalidArgumentError(
+            f"`env` is a {type(env).__name__} without observation_space/action_space: pass a gymnasium Env or VectorEnv",
+            "env",
+        )
+    return LearnedRewardModel(obs_space, act_space, **kwargs)
+
+
+def _spaces(env: Any, name: str) -> Any:
+    """``env.single_<name>`` for a vector env, ``env.<name>`` otherwise (``None`` when absent)."""
+    single = getattr(env, f"single_{name}", None)
+    return single if single is not None else getattr(env, name, None)

@@ -5,9 +5,9 @@
 //! has a stream of its own and results do not depend on the thread count.
 //! Large batches are split over threads by rows.
 
-use crate::ball::{Ball, Mode};
+use crate::ball::{Ball, Mode, Norm};
 use crate::error::{CoreError, CoreResult};
-use crate::rng::{self, Stream};
+use crate::rng::{self, Bulk, Stream};
 use ndarray::{Array3, ArrayView2};
 
 /// An observation element type: float32, float64, or uint8 pixels.
@@ -23,6 +23,31 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
     /// than `v` is (rounding toward the centre), so stored samples never leave
     /// the ball through rounding.
     fn toward(v: f64, centre: f64) -> Self;
+    /// The smallest value of this type >= `x` (bounds rounded into the ball).
+    fn ceil_from(x: f64) -> Self;
+    /// The largest value of this type <= `x`.
+    fn floor_from(x: f64) -> Self;
+    /// One L∞ sample: each feature of `out` drawn in `[lo_j, hi_j]`, the row's
+    /// ball ∩ bounds already rounded inward, so `out` never leaves it.
+    fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]);
+}
+
+/// A uniform draw in [-1, 1) built from 23 random bits: exponent of 1 and a
+/// random mantissa give [1, 2), no integer-to-float conversion needed.
+#[inline(always)]
+fn symmetric_f32(bits: u32) -> f32 {
+    f32::from_bits(0x3F80_0000 | (bits >> 9)) * 2.0 - 3.0
+}
+
+/// Random signs for each feature, 64 per word.
+#[inline]
+fn for_each_sign(rng: &mut Bulk, d: usize, mut f: impl FnMut(usize, bool)) {
+    for start in (0..d).step_by(64) {
+        let bits = rng.next();
+        for b in 0..64.min(d - start) {
+            f(start + b, (bits >> b) & 1 == 1);
+        }
+    }
 }
 
 impl ObsScalar for f64 {
@@ -36,6 +61,26 @@ impl ObsScalar for f64 {
     fn toward(v: f64, _centre: f64) -> Self {
         v
     }
+    #[inline]
+    fn ceil_from(x: f64) -> Self {
+        x
+    }
+    #[inline]
+    fn floor_from(x: f64) -> Self {
+        x
+    }
+    fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]) {
+        match mode {
+            Mode::Uniform => {
+                const SCALE: f64 = 1.0 / (1u64 << 52) as f64;
+                for ((((o, &c), &e), &l), &h) in out.iter_mut().zip(centre).zip(eps).zip(lo).zip(hi) {
+                    let u = ((rng.next() >> 11) as f64) * SCALE - 1.0;
+                    *o = (c + e * u).max(l).min(h);
+                }
+            }
+            Mode::Sign => for_each_sign(rng, out.len(), |j, up| out[j] = if up { hi[j] } else { lo[j] }),
+        }
+    }
 }
 
 impl ObsScalar for f32 {
@@ -47,14 +92,55 @@ impl ObsScalar for f32 {
     }
     #[inline]
     fn toward(v: f64, centre: f64) -> Self {
+        // Branch-free: rounding direction is random, so a branch would mispredict half the time.
         let r = v as f32;
         let rd = r as f64;
-        if (rd - centre).abs() <= (v - centre).abs() {
+        let farther = (rd - centre).abs() > (v - centre).abs();
+        let stepped = if rd > centre { r.next_down() } else { r.next_up() };
+        if farther {
+            stepped
+        } else {
             r
-        } else if rd > v {
+        }
+    }
+    #[inline]
+    fn ceil_from(x: f64) -> Self {
+        let r = x as f32;
+        if (r as f64) < x {
+            r.next_up()
+        } else {
+            r
+        }
+    }
+    #[inline]
+    fn floor_from(x: f64) -> Self {
+        let r = x as f32;
+        if (r as f64) > x {
             r.next_down()
         } else {
-            r.next_up()
+            r
+        }
+    }
+    fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]) {
+        match mode {
+            Mode::Uniform => {
+                // Two tight passes: raw noise in place, then centre + ε·noise clamped
+                // (a zip the compiler vectorises).
+                let mut pairs = out.chunks_exact_mut(2);
+                for pair in &mut pairs {
+                    let w = rng.next();
+                    pair[0] = symmetric_f32(w as u32);
+                    pair[1] = symmetric_f32((w >> 32) as u32);
+                }
+                if let [last] = pairs.into_remainder() {
+                    *last = symmetric_f32(rng.next() as u32);
+                }
+                for ((((o, &c), &e), &l), &h) in out.iter_mut().zip(centre).zip(eps).zip(lo).zip(hi) {
+                    *o = (c + e * *o).max(l).min(h);
+                }
+            }
+            // A corner is the inward-rounded bound itself: exact and inside the ball.
+            Mode::Sign => for_each_sign(rng, out.len(), |j, up| out[j] = if up { hi[j] } else { lo[j] }),
         }
     }
 }
@@ -70,6 +156,33 @@ impl ObsScalar for u8 {
     fn toward(v: f64, centre: f64) -> Self {
         let r = if v >= centre { v.floor() } else { v.ceil() };
         r.clamp(0.0, 255.0) as u8
+    }
+    #[inline]
+    fn ceil_from(x: f64) -> Self {
+        x.ceil().clamp(0.0, 255.0) as u8
+    }
+    #[inline]
+    fn floor_from(x: f64) -> Self {
+        x.floor().clamp(0.0, 255.0) as u8
+    }
+    fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]) {
+        match mode {
+            Mode::Uniform => {
+                // Integer offsets uniform in [-m, m] by Lemire's multiply-shift on 32-bit
+                // halves of each draw (bias below (2m + 1) / 2^32).
+                for (block, start) in out.chunks_mut(2).zip((0..).step_by(2)) {
+                    let w = rng.next();
+                    for (i, o) in block.iter_mut().enumerate() {
+                        let j = start + i;
+                        let m = eps[j] as u64;
+                        let draw = (w >> (32 * i)) & 0xFFFF_FFFF;
+                        let v = centre[j] as i64 + ((draw * (2 * m + 1)) >> 32) as i64 - m as i64;
+                        *o = v.clamp(lo[j] as i64, hi[j] as i64) as u8;
+                    }
+                }
+            }
+            Mode::Sign => for_each_sign(rng, out.len(), |j, up| out[j] = if up { hi[j] } else { lo[j] }),
+        }
     }
 }
 
@@ -198,7 +311,7 @@ impl NeighbourhoodSampler {
         self.ensure_streams(n);
         let obs = obs.as_standard_layout();
         let src = obs.as_slice().unwrap_or(&[]);
-        let mut out = vec![T::toward(0.0, 0.0); n * k * d];
+        let mut out = vec![T::ceil_from(0.0); n * k * d];
         let job = RowJob { ball: &self.ball, mode: self.mode, include_centre: self.include_centre, k, d, low: &self.low, high: &self.high };
         let threads = if n * k * d >= PARALLEL_THRESHOLD && n > 1 {
             std::thread::available_parallelism().map_or(1, |t| t.get()).min(n)
@@ -234,6 +347,41 @@ struct RowJob<'a> {
 
 impl RowJob<'_> {
     fn rows<T: ObsScalar>(&self, src: &[T], out: &mut [T], streams: &mut [Stream]) {
+        let eps: Vec<f64> = (0..self.d).map(|j| self.ball.eps_at(j, T::UNIT)).collect();
+        match self.ball.norm() {
+            Norm::Linf => self.linf_rows(src, out, streams, &eps),
+            Norm::L2 => self.generic_rows(src, out, streams),
+        }
+    }
+
+    /// L∞: per row, the ball ∩ bounds rounded inward once, then each sample is
+    /// one draw and one clamp per feature.
+    fn linf_rows<T: ObsScalar>(&self, src: &[T], out: &mut [T], streams: &mut [Stream], eps: &[f64]) {
+        let d = self.d;
+        // Integer types move by whole steps: the usable radius is ⌊ε⌋.
+        let radius: Vec<f64> = eps.iter().map(|e| if T::INTEGER { e.floor() } else { *e }).collect();
+        let eps_t: Vec<T> = radius.iter().map(|&e| T::floor_from(e)).collect();
+        let mut lo = vec![T::ceil_from(0.0); d];
+        let mut hi = lo.clone();
+        for ((centre, block), rng) in src.chunks(d).zip(out.chunks_mut(self.k * d)).zip(streams.iter_mut()) {
+            for j in 0..d {
+                let c = centre[j].to_f64();
+                lo[j] = T::ceil_from((c - radius[j]).max(self.low[j]));
+                hi[j] = T::floor_from((c + radius[j]).min(self.high[j]));
+            }
+            let mut lanes = Bulk::from_stream(rng);
+            for (s, sample) in block.chunks_mut(d).enumerate() {
+                if s == 0 && self.include_centre {
+                    sample.copy_from_slice(centre);
+                } else {
+                    T::linf_sample(&mut lanes, self.mode, centre, &eps_t, &lo, &hi, sample);
+                }
+            }
+        }
+    }
+
+    /// Any norm: an offset drawn in f64, clipped to the bounds, rounded toward the centre.
+    fn generic_rows<T: ObsScalar>(&self, src: &[T], out: &mut [T], streams: &mut [Stream]) {
         let mut offset = vec![0.0; self.d];
         for ((centre, block), rng) in src.chunks(self.d).zip(out.chunks_mut(self.k * self.d)).zip(streams.iter_mut()) {
             for (s, sample) in block.chunks_mut(self.d).enumerate() {
@@ -255,7 +403,6 @@ impl RowJob<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ball::Norm;
     use ndarray::Array2;
 
     fn sampler(norm: Norm, eps: Vec<f64>, mode: Mode, d: usize, lo: f64, hi: f64, k: usize) -> NeighbourhoodSampler {

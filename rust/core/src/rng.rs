@@ -70,6 +70,36 @@ fn box_muller(rng: &mut Stream) -> (f64, f64) {
     (r * theta.cos(), r * theta.sin())
 }
 
+/// The bulk-noise generator: a 64-bit Weyl sequence finalised by a 64×64→128-bit
+/// multiply (the "wyrand" construction), about five instructions per 64 random
+/// bits. Each row seeds one from its [`Stream`] per call, so bulk noise inherits
+/// the stream's determinism while costing a fraction of a Xoshiro step.
+#[derive(Debug, Clone)]
+pub struct Bulk {
+    state: u64,
+}
+
+impl Bulk {
+    /// A generator seeded by one draw of `rng`.
+    pub fn from_stream(rng: &mut Stream) -> Self {
+        Bulk { state: next_u64(rng) }
+    }
+
+    /// The next 64 random bits.
+    #[inline(always)]
+    pub fn next(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0xA076_1D64_78BD_642F);
+        let t = (self.state as u128).wrapping_mul((self.state ^ 0xE703_7ED1_A0B4_28DB) as u128);
+        ((t >> 64) as u64) ^ (t as u64)
+    }
+}
+
+/// A raw 64-bit draw.
+#[inline]
+pub fn next_u64(rng: &mut Stream) -> u64 {
+    rand::Rng::next_u64(rng)
+}
+
 /// A uniform draw in `[0, 1)`.
 #[inline]
 pub fn unit(rng: &mut Stream) -> f64 {
@@ -89,6 +119,22 @@ mod tests {
         let mut s0 = stream(7, 0);
         let mut s1 = stream(7, 1);
         assert_ne!(unit(&mut s0), unit(&mut s1));
+    }
+
+    #[test]
+    fn bulk_is_deterministic_and_uniform() {
+        let mut a = Bulk::from_stream(&mut stream(5, 0));
+        let mut b = Bulk::from_stream(&mut stream(5, 0));
+        assert_eq!(a.next(), b.next());
+        // Each of the 64 bits is set about half the time.
+        let mut ones = [0u32; 64];
+        for _ in 0..100_000 {
+            let w = a.next();
+            for (bit, count) in ones.iter_mut().enumerate() {
+                *count += ((w >> bit) & 1) as u32;
+            }
+        }
+        assert!(ones.iter().all(|&c| (c as f64 / 100_000.0 - 0.5).abs() < 0.01), "{ones:?}");
     }
 
     #[test]

@@ -6,10 +6,14 @@ use pyo3::prelude::*;
 use rad_core::{Ball, Mode, NeighbourhoodSampler, Norm, ObsScalar};
 use std::sync::Mutex;
 
+/// Output elements from which a call releases the GIL.
+const DETACH_THRESHOLD: usize = 1 << 14;
+
 /// Holds the sampler state (one random stream per row) behind a lock.
 #[pyclass(module = "rad_wrappers._core", name = "NeighbourhoodKernel")]
 pub struct NeighbourhoodKernel {
     inner: Mutex<NeighbourhoodSampler>,
+    k: usize,
 }
 
 fn sample_typed<'py, T: ObsScalar + numpy::Element>(
@@ -18,12 +22,14 @@ fn sample_typed<'py, T: ObsScalar + numpy::Element>(
     obs: PyReadonlyArray2<'py, T>,
 ) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
     let view = obs.as_array();
-    let out = py.detach(|| {
+    let work = || {
         guarded(|| {
             let mut s = kernel.inner.lock().map_err(|_| rad_core::CoreError::invalid("self", "the sampler's lock is poisoned"))?;
             s.sample(view.view())
         })
-    })?;
+    };
+    // Releasing the GIL costs more than a small batch takes: only large ones do.
+    let out = if view.len() * kernel.k >= DETACH_THRESHOLD { py.detach(work)? } else { work()? };
     Ok(out.into_dyn().into_pyarray(py))
 }
 
@@ -38,7 +44,7 @@ impl NeighbourhoodKernel {
         let mode: Mode = mode.parse().map_err(to_py)?;
         let ball = Ball::new(norm, eps).map_err(to_py)?;
         let s = NeighbourhoodSampler::new(ball, k, mode, include_centre, low, high, seed).map_err(to_py)?;
-        Ok(NeighbourhoodKernel { inner: Mutex::new(s) })
+        Ok(NeighbourhoodKernel { inner: Mutex::new(s), k })
     }
 
     /// `[N, K, D]` samples for `[N, D]` observations (float32, float64 or uint8).
@@ -71,8 +77,7 @@ impl NeighbourhoodKernel {
 
     /// Samples per observation.
     #[getter]
-    fn k(&self) -> PyResult<usize> {
-        let s = self.inner.lock().map_err(|_| to_py(rad_core::CoreError::invalid("self", "the sampler's lock is poisoned")))?;
-        Ok(s.k())
+    fn k(&self) -> usize {
+        self.k
     }
 }

@@ -1,0 +1,47 @@
+"""``python -m rad_wrappers.bench``: the benchmark ratios of docs/benchmarks.md."""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+
+from rad_wrappers.bench import sampler, step
+
+
+def _machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"{cpu}, {os.cpu_count()} cores"
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Prints the tables as markdown."""
+    parser = argparse.ArgumentParser(prog="python -m rad_wrappers.bench", description=__doc__)
+    parser.add_argument("--only", choices=["sampler", "step"], help="run one table only")
+    parser.add_argument("--steps", type=int, default=2000, help="env steps per step-time measurement")
+    args = parser.parse_args(argv)
+    print(f"machine: {_machine()}; date: {datetime.date.today().isoformat()}\n")
+    if args.only in (None, "sampler"):
+        print("## NeighbourhoodSampler vs numpy Generator (L∞ uniform, eps = 3/255)\n")
+        print("| N | K | D | dtype | numpy µs | rad µs | speed-up |")
+        print("|---|---|---|---|---|---|---|")
+        for r in sampler.run():
+            print(f"| {r['N']} | {r['K']} | {r['D']} | {r['dtype']} | {r['numpy_us']:.1f} | {r['rad_us']:.1f} | {r['speedup']:.1f}× |")
+        print()
+    if args.only in (None, "step"):
+        print("## CCERReward step time over the bare env (analytic oracle, K = 10)\n")
+        print("| env | steps | bare µs/step | CCERReward µs/step | added |")
+        print("|---|---|---|---|---|")
+        for r in step.run(args.steps):
+            print(f"| {r['env']} | {r['steps']} | {r['bare_us']:.1f} | {r['ccer_us']:.1f} | {100 * r['added']:+.1f} % |")
+        print()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,51 @@
+"""Step time of CCERReward (analytic oracle, K = 10) over the bare env.
+
+Both envs replay the same seeded random action sequence; the two are timed in
+alternating rounds so drifts in machine load hit both alike.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from rad_wrappers.ccer import CCERReward
+from rad_wrappers.oracles.selection import for_env
+
+ENVS = [("Hopper-v5", 1.0), ("highway-fast-v0", 0.05)]
+
+
+def _roll(env: gym.Env[Any, Any], actions: list[Any]) -> float:
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    return time.perf_counter() - t0
+
+
+def run(steps: int = 2000, rounds: int = 5) -> list[dict[str, Any]]:
+    """One row per env: µs per step bare and wrapped, and the added fraction."""
+    rows = []
+    for env_id, share in ENVS:
+        if env_id.startswith("highway"):
+            import highway_env  # noqa: F401  (registers the envs)
+        n = max(50, int(steps * share))
+        bare = gym.make(env_id)
+        wrapped = gym.make(env_id)
+        wrapped = CCERReward(wrapped, for_env(wrapped), eps=3 / 255, k=10, seed=0)
+        bare.action_space.seed(0)
+        actions = [bare.action_space.sample() for _ in range(n)]
+        t_bare, t_ccer = [], []
+        for _ in range(rounds):
+            t_bare.append(_roll(bare, actions))
+            t_ccer.append(_roll(wrapped, actions))
+        b, c = float(np.median(t_bare)) / n, float(np.median(t_ccer)) / n
+        rows.append({"env": env_id, "steps": n * rounds, "bare_us": b * 1e6, "ccer_us": c * 1e6, "added": c / b - 1})
+        bare.close()
+        wrapped.close()
+    return rows

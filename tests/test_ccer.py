@@ -1,0 +1,150 @@
+"""CCERReward and VectorCCERReward against closed-form regrets on LinearRewardEnv."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rad_wrappers as rw
+from rad_wrappers import error
+from testing_env import LinearRewardEnv
+
+
+def _exact(env: LinearRewardEnv) -> rw.oracles.CallableOracle:
+    return rw.oracles.CallableOracle(env.reward_of, exact=True)
+
+
+def test_regret_matches_closed_form_with_corner_sampling() -> None:
+    # 1-D linear reward: min over the L∞ ball is w·z − eps·|w|, reached at a corner.
+    base = LinearRewardEnv(w=(2.0,), c=(0.0, 0.5))
+    env = rw.CCERReward(base, _exact(base), eps=0.1, k=10, mode="sign", seed=0)
+    obs, _ = env.reset(seed=1)
+    for t in range(30):
+        a = t % 2
+        obs, regret, _, _, info = env.step(a)
+        assert regret == pytest.approx(0.2, abs=1e-6)
+        assert info["ccer_regret"] == regret
+        assert info["neighbour_reward_min"] == pytest.approx(info["env_reward"] - 0.2, abs=1e-6)
+
+
+def test_uniform_regret_is_bounded_by_the_worst_case() -> None:
+    w = np.array([1.0, -0.5, 0.25])
+    base = LinearRewardEnv(w=w)
+    env = rw.CCERReward(base, _exact(base), eps=0.05, k=10, seed=0)
+    env.reset(seed=0)
+    worst = 0.05 * np.abs(w).sum()
+    regrets = [env.step(1)[1] for _ in range(40)]
+    assert all(0 <= r <= worst + 1e-9 for r in regrets)
+    assert np.mean(regrets) > 0.3 * worst  # uniform samples get near the worst corner
+
+
+def test_utility_output_and_reward_source_oracle() -> None:
+    base = LinearRewardEnv(w=(1.0,))
+    env = rw.CCERReward(base, _exact(base), eps=0.1, mode="sign", output="utility", beta=2.0, seed=0)
+    env.reset(seed=0)
+    _, utility, _, _, info = env.step(0)
+    assert utility == pytest.approx(info["env_reward"] - 2.0 * info["ccer_regret"])
+    # The oracle's R(z, a) with an oracle biased by +1: the regret stays the true spread.
+    biased = rw.oracles.CallableOracle(lambda o, a: base.reward_of(o, a) + 1.0)
+    env = rw.CCERReward(LinearRewardEnv(w=(1.0,)), biased, eps=0.1, mode="sign", reward_source="oracle", seed=0)
+    env.reset(seed=0)
+    assert env.step(0)[1] == pytest.approx(0.1, abs=1e-6)
+
+
+def test_regret_never_negative_when_oracle_underestimates_neighbours_less() -> None:
+    # An oracle biased upward would give a negative env-reward-based regret; z ∈ N(z) caps it at 0.
+    base = LinearRewardEnv(w=(1.0,))
+    biased = rw.oracles.CallableOracle(lambda o, a: base.reward_of(o, a) + 5.0)
+    env = rw.CCERReward(base, biased, eps=0.1, seed=0)
+    env.reset(seed=0)
+    _, regret, _, _, info = env.step(0)
+    assert regret == 0.0 and info["neighbour_reward_min"] == info["env_reward"]
+
+
+def test_seeded_reset_replays_the_same_regrets() -> None:
+    def run() -> list[float]:
+        base = LinearRewardEnv(w=(1.0, 1.0))
+        env = rw.CCERReward(base, _exact(base), eps=0.1, seed=5)
+        out = []
+        for ep in range(2):
+            env.reset(seed=ep)
+            out += [env.step(1)[1] for _ in range(10)]
+        return out
+
+    assert run() == run()
+
+
+def test_learned_oracle_receives_the_transitions() -> None:
+    seen: list[int] = []
+
+    class Counting(rw.oracles.RewardOracle):
+        def rewards(self, observations, actions):  # type: ignore[no-untyped-def]
+            return np.zeros(len(observations))
+
+        def update(self, observations, actions, rewards):  # type: ignore[no-untyped-def]
+            seen.append(len(observations))
+
+    env = rw.CCERReward(LinearRewardEnv(), Counting(), eps=0.1, seed=0)
+    env.reset(seed=0)
+    env.step(0)
+    env.update_oracle = False
+    env.step(0)
+    assert seen == [1]
+
+
+def test_bad_oracle_output_and_arguments() -> None:
+    base = LinearRewardEnv()
+    wrong_shape = rw.CCERReward(base, lambda o, a: np.zeros((len(o), 2)), eps=0.1, seed=0)
+    wrong_shape.reset(seed=0)
+    with pytest.raises(error.OracleError, match="shape"):
+        wrong_shape.step(0)
+    nan = rw.CCERReward(LinearRewardEnv(), lambda o, a: np.full(len(o), np.nan), eps=0.1, seed=0)
+    nan.reset(seed=0)
+    with pytest.raises(error.OracleError, match="non-finite"):
+        nan.step(0)
+    with pytest.raises(error.UnknownChoiceError, match="output"):
+        rw.CCERReward(LinearRewardEnv(), _exact(base), eps=0.1, output="reward")
+    with pytest.raises(error.InvalidArgumentError, match="beta"):
+        rw.CCERReward(LinearRewardEnv(), _exact(base), eps=0.1, output="utility", beta=float("inf"))
+    with pytest.raises(error.OracleError, match="oracle"):
+        rw.CCERReward(LinearRewardEnv(), 42, eps=0.1)
+    with pytest.raises(error.UnknownChoiceError, match="reward_source"):
+        rw.CCERReward(LinearRewardEnv(), _exact(base), eps=0.1, reward_source="model")
+    with pytest.raises(error.InvalidArgumentError, match="eps"):
+        rw.CCERReward(LinearRewardEnv(), _exact(base), eps=-1.0)
+    with pytest.raises(gym.error.ResetNeeded):
+        rw.CCERReward(LinearRewardEnv(), _exact(base), eps=0.1).step(0)
+
+
+def test_vector_version_matches_closed_form_and_handles_autoreset() -> None:
+    def make() -> LinearRewardEnv:
+        return LinearRewardEnv(w=(1.0,), horizon=5)
+
+    envs = gym.vector.SyncVectorEnv([make, make, make])
+    oracle = rw.oracles.CallableOracle(make().reward_of)
+    envs = rw.VectorCCERReward(envs, oracle, eps=0.1, k=10, mode="sign", seed=0)
+    envs.reset(seed=0)
+    for t in range(12):
+        _, regret, term, trunc, infos = envs.step(np.ones(3, dtype=np.int64))
+        # Steps 0..4 are real; step 5 is the autoreset step (no transition), then again.
+        expected = 0.0 if t % 6 == 5 else 0.1
+        np.testing.assert_allclose(regret, expected, atol=1e-6)
+        np.testing.assert_array_equal(infos["ccer_regret"], regret)
+        assert infos["env_reward"].shape == (3,)
+    envs.close()
+
+
+def test_vector_members_draw_from_own_streams_like_single_envs() -> None:
+    # Member 0 of the vector wrapper sees the regrets the single wrapper sees for the same seeds.
+    def make() -> LinearRewardEnv:
+        return LinearRewardEnv(w=(1.0, -1.0), horizon=100)
+
+    oracle = rw.oracles.CallableOracle(make().reward_of)
+    envs = rw.VectorCCERReward(gym.vector.SyncVectorEnv([make, make]), oracle, eps=0.1, seed=3)
+    envs.reset(seed=[10, 11])
+    vec = [envs.step(np.array([1, 1]))[1] for _ in range(5)]
+    assert not np.allclose([v[0] for v in vec], [v[1] for v in vec])
+    envs2 = rw.VectorCCERReward(gym.vector.SyncVectorEnv([make, make]), oracle, eps=0.1, seed=3)
+    envs2.reset(seed=[10, 11])
+    np.testing.assert_array_equal(vec, [envs2.step(np.array([1, 1]))[1] for _ in range(5)])

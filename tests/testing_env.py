@@ -1,0 +1,47 @@
+"""A small purpose-built env with injectable spaces and a known reward function.
+
+``LinearRewardEnv``: observations drift in a Box, the reward is ``w·s + c[a]``, an
+exact function of observation and action, so the regret of an L∞ neighbourhood of
+radius eps is known in closed form: ``min_{s∈N(z)} w·s = w·z − eps·‖w‖₁``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+
+class LinearRewardEnv(gym.Env[np.ndarray, int]):
+    """Observation ``s`` in ``[-1, 1]^d``; action ``a`` in ``{0, 1}`` nudges ``s``; reward ``w·s + c[a]``."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, w: Any = (1.0,), c: Any = (0.0, 0.1), dtype: Any = np.float32, horizon: int = 50) -> None:
+        self.w = np.asarray(w, dtype=np.float64)
+        self.c = np.asarray(c, dtype=np.float64)
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=self.w.shape, dtype=dtype)
+        self.action_space = spaces.Discrete(len(self.c))
+        self.horizon = horizon
+        self._s = np.zeros(self.w.shape)
+        self._t = 0
+
+    def reward_of(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """The exact reward of a batch of observation-action pairs."""
+        obs = np.asarray(obs, dtype=np.float64).reshape(len(actions), -1)
+        return obs @ self.w + self.c[np.asarray(actions, dtype=np.int64)]
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self._s = self.np_random.uniform(-0.5, 0.5, size=self.w.shape)
+        self._t = 0
+        return self._s.astype(self.observation_space.dtype), {}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        reward = float(self._s @ self.w + self.c[int(action)])
+        drift = 0.1 if int(action) == 1 else -0.1
+        self._s = np.clip(self._s + drift + self.np_random.normal(0, 0.05, size=self._s.shape), -0.9, 0.9)
+        self._t += 1
+        return self._s.astype(self.observation_space.dtype), reward, False, self._t >= self.horizon, {}
