@@ -31,7 +31,7 @@ from rad_wrappers.oracles.base import RewardOracle
 __all__ = ["CCERReward", "VectorCCERReward", "RegretSignal"]
 
 _OUTPUTS = ("regret", "utility")
-_SOURCES = ("env", "oracle")
+_SOURCES = ("auto", "env", "oracle")
 
 
 def _episode_seed(seed: int, reset_seed: int) -> int:
@@ -49,7 +49,8 @@ class RegretSignal:
         observation_space: the space of one observation.
         oracle: the reward oracle ``R(s, a)``.
         eps, k, norm, mode, seed: as for :class:`~rad_wrappers.NeighbourhoodSampler`.
-        reward_source: ``"env"`` (``R(z_t, a_t)`` is the env's reward) or ``"oracle"``.
+        reward_source: ``"env"`` (``R(z_t, a_t)`` is the env's reward), ``"oracle"``, or ``"auto"``
+            (the env's for an exact oracle, the oracle's otherwise).
         update_oracle: feed the real transitions to ``oracle.update`` (learned oracles fit on them).
     """
 
@@ -78,6 +79,8 @@ class RegretSignal:
         if reward_source not in _SOURCES:
             raise UnknownChoiceError(f"unknown reward_source {reward_source!r}: choose one of {_SOURCES}", "reward_source")
         self.oracle = oracle
+        if reward_source == "auto":
+            reward_source = "env" if getattr(oracle, "exact", False) else "oracle"
         self.sampler = NeighbourhoodSampler(observation_space, eps, k=k, norm=norm, mode=mode, seed=seed)
         self.base_seed = self.sampler.seed
         self.reward_source = reward_source
@@ -168,7 +171,11 @@ class CCERReward(gym.Wrapper[ObsType, ActType, ObsType, ActType], gym.utils.Reco
         seed: seed of the neighbourhood streams; ``reset(seed=s)`` restarts them from
             (seed, s), so a seeded reset replays the same regrets.
         mode: ``"uniform"`` or ``"sign"`` sampling (see the sampler).
-        reward_source: ``R(z_t, a_t)`` from the ``"env"`` (default) or the ``"oracle"``.
+        reward_source: where ``R(z_t, a_t)`` comes from: the ``"env"``, the ``"oracle"``, or
+            ``"auto"`` (default): the env's reward when ``oracle.exact``, the oracle's otherwise.
+            With an approximate oracle, ``env reward − min oracle(neighbours)`` mixes the oracle's
+            own error (on Hopper-v5 ~0.08 mean, against a neighbourhood spread of ~0.01 at
+            eps = 3/255) into the regret; the oracle's own ``R(z_t, a_t)`` cancels it.
         update_oracle: feed each real transition to ``oracle.update``; set to ``False`` to
             freeze a learned oracle for evaluation.
 
@@ -196,7 +203,7 @@ class CCERReward(gym.Wrapper[ObsType, ActType, ObsType, ActType], gym.utils.Reco
         beta: float = 1.0,
         seed: int | None = None,
         mode: str = "uniform",
-        reward_source: str = "env",
+        reward_source: str = "auto",
         update_oracle: bool = True,
     ) -> None:
         seed = resolve_seed(seed)
@@ -298,7 +305,7 @@ class VectorCCERReward(VectorWrapper, gym.utils.RecordConstructorArgs):
         beta: float = 1.0,
         seed: int | None = None,
         mode: str = "uniform",
-        reward_source: str = "env",
+        reward_source: str = "auto",
         update_oracle: bool = True,
     ) -> None:
         seed = resolve_seed(seed)

@@ -52,11 +52,11 @@ def test_utility_output_and_reward_source_oracle() -> None:
     assert env.step(0)[1] == pytest.approx(0.1, abs=1e-6)
 
 
-def test_regret_never_negative_when_oracle_underestimates_neighbours_less() -> None:
+def test_regret_never_negative_when_the_oracle_overestimates() -> None:
     # An oracle biased upward would give a negative env-reward-based regret; z ∈ N(z) caps it at 0.
     base = LinearRewardEnv(w=(1.0,))
     biased = rw.oracles.CallableOracle(lambda o, a: base.reward_of(o, a) + 5.0)
-    env = rw.CCERReward(base, biased, eps=0.1, seed=0)
+    env = rw.CCERReward(base, biased, eps=0.1, seed=0, reward_source="env")
     env.reset(seed=0)
     _, regret, _, _, info = env.step(0)
     assert regret == 0.0 and info["neighbour_reward_min"] == info["env_reward"]
@@ -148,3 +148,13 @@ def test_vector_members_draw_from_own_streams_like_single_envs() -> None:
     envs2 = rw.VectorCCERReward(gym.vector.SyncVectorEnv([make, make]), oracle, eps=0.1, seed=3)
     envs2.reset(seed=[10, 11])
     np.testing.assert_array_equal(vec, [envs2.step(np.array([1, 1]))[1] for _ in range(5)])
+
+
+def test_auto_reward_source_uses_env_reward_only_for_exact_oracles() -> None:
+    base = LinearRewardEnv(w=(1.0,))
+    exact = rw.CCERReward(base, _exact(base), eps=0.1, seed=0)
+    approx = rw.CCERReward(LinearRewardEnv(w=(1.0,)), lambda o, a: base.reward_of(o, a) + 1.0, eps=0.1, mode="sign", seed=0)
+    assert exact.signal.reward_source == "env" and approx.signal.reward_source == "oracle"
+    approx.reset(seed=0)
+    # The +1 bias cancels in the oracle's own difference: the regret is the true spread.
+    assert approx.step(0)[1] == pytest.approx(0.1, abs=1e-6)

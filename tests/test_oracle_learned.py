@@ -397,3 +397,26 @@ def test_load_without_buffer_and_into_a_mismatched_model(tmp_path):
         assert info.value.arg == "state"
     with pytest.raises(RadError):
         again.load_state_dict({"format": 0})
+
+
+def test_predictions_change_only_when_the_model_trains(tmp_path):
+    s, a = _probe()
+    model = LearnedRewardModel(OBS4, spaces.Discrete(3), hidden=(32, 32), batch_size=16, warmup=40, train_every=3, seed=4)
+    before = model(s, a)
+    rng = np.random.default_rng(0)
+    for _ in range(3):  # 30 transitions stored, below warmup: no training, same answers
+        s2, a2 = rng.uniform(-1, 1, (10, 4)), rng.integers(0, 3, 10)
+        model.update(s2, a2, _closed_form(s2, a2, spaces.Discrete(3)))
+    np.testing.assert_array_equal(model(s, a), before)
+    while model.n_updates == 0:
+        s2, a2 = rng.uniform(-1, 1, (10, 4)), rng.integers(0, 3, 10)
+        model.update(s2, a2, _closed_form(s2, a2, spaces.Discrete(3)))
+    trained = model(s, a)
+    assert not np.array_equal(trained, before)
+    # One more stored batch between training steps: answers unchanged, and a save taken now reloads them.
+    s2, a2 = rng.uniform(-1, 1, (10, 4)), rng.integers(0, 3, 10)
+    model.update(s2, a2, _closed_form(s2, a2, spaces.Discrete(3)) + 5.0)
+    np.testing.assert_array_equal(model(s, a), trained)
+    model.save(tmp_path / "m.pt")
+    again = LearnedRewardModel(OBS4, spaces.Discrete(3), hidden=(32, 32), seed=9).load(tmp_path / "m.pt")
+    np.testing.assert_array_equal(again(s, a), trained)

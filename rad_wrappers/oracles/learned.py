@@ -450,6 +450,7 @@ class LearnedRewardModel(RewardOracle):
         self._obs_moments = _RunningMoments((self.layout.dim,))
         self._reward_moments = _RunningMoments(())
         self._n_seen = self._n_updates = self._n_calls = 0
+        self._snapshot_statistics()
         if self.layout.image:
             low = np.asarray(box.low, dtype=np.float32)
             span = np.maximum(np.asarray(box.high, dtype=np.float32) - low, 1.0)
@@ -480,7 +481,7 @@ class LearnedRewardModel(RewardOracle):
         obs = self._check_observations(observations)
         m = len(obs)
         act = self.actions.encode(actions, m)
-        mean, std = float(self._reward_moments.mean), float(self._reward_moments.std(_REWARD_STD_FLOOR))
+        mean, std = self._stats["reward_mean"], self._stats["reward_std"]
         out = np.empty(m, dtype=np.float64)
         with torch.inference_mode():
             for i in range(0, m, _PREDICT_CHUNK):
@@ -547,7 +548,7 @@ class LearnedRewardModel(RewardOracle):
         """A batch of raw observations as the network's input (standardised vectors, or NCHW images in [0, 1])."""
         b = len(obs)
         if self.layout.image is None:
-            mean, std = self._obs_moments.mean, self._obs_moments.std(_OBS_STD_FLOOR)
+            mean, std = self._stats["obs_mean"], self._stats["obs_std"]
             x = np.clip((obs.reshape(b, -1) - mean) / std, -_OBS_CLIP, _OBS_CLIP)
             return torch.from_numpy(x.astype(np.float32)).to(self.device)
         pixels = np.ascontiguousarray(obs if obs.dtype == np.uint8 else obs.astype(np.float32))
@@ -561,9 +562,21 @@ class LearnedRewardModel(RewardOracle):
             x = x.permute(0, 1, 4, 2, 3)
         return x.reshape(b, lay.channels, lay.height, lay.width)
 
+    def _snapshot_statistics(self) -> None:
+        # Predictions use the statistics of the latest training step, not the running ones:
+        # between training steps the model's answers stay fixed, so storing transitions alone
+        # (e.g. before ``warmup``) never changes them and seeded runs replay exactly.
+        self._stats = {
+            "obs_mean": self._obs_moments.mean.copy(),
+            "obs_std": self._obs_moments.std(_OBS_STD_FLOOR),
+            "reward_mean": float(self._reward_moments.mean),
+            "reward_std": float(self._reward_moments.std(_REWARD_STD_FLOOR)),
+        }
+
     def _train(self) -> None:
         buf = self._buffer
-        mean, std = float(self._reward_moments.mean), float(self._reward_moments.std(_REWARD_STD_FLOOR))
+        self._snapshot_statistics()
+        mean, std = self._stats["reward_mean"], self._stats["reward_std"]
         for _ in range(self.gradient_steps):
             index = self._rng.integers(0, len(buf), size=self.batch_size)
             target = torch.from_numpy(((buf.rew[index] - mean) / std).astype(np.float32)).to(self.device)
@@ -594,6 +607,7 @@ class LearnedRewardModel(RewardOracle):
             "optimizer": self._opt.state_dict(),
             "obs_moments": self._obs_moments.state(),
             "reward_moments": self._reward_moments.state(),
+            "prediction_statistics": {k: np.asarray(v).tolist() for k, v in self._stats.items()},
             "counters": {"n_seen": self._n_seen, "n_updates": self._n_updates, "n_calls": self._n_calls},
             "rng": self._rng.bit_generator.state,
             "last_loss": self.last_loss,
@@ -620,6 +634,13 @@ class LearnedRewardModel(RewardOracle):
             group["lr"] = self.lr
         self._obs_moments.load(state["obs_moments"])
         self._reward_moments.load(state["reward_moments"])
+        saved = state["prediction_statistics"]
+        self._stats = {
+            "obs_mean": np.asarray(saved["obs_mean"], dtype=np.float64),
+            "obs_std": np.asarray(saved["obs_std"], dtype=np.float64),
+            "reward_mean": float(saved["reward_mean"]),
+            "reward_std": float(saved["reward_std"]),
+        }
         counters = state["counters"]
         self._n_seen, self._n_updates, self._n_calls = int(counters["n_seen"]), int(counters["n_updates"]), int(counters["n_calls"])
         self._rng.bit_generator.state = state["rng"]

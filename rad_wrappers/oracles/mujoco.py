@@ -86,6 +86,7 @@ class MujocoLocomotionReward(RewardOracle):
 
     def __init__(self, env: Any) -> None:
         self.env_id, self.body, kernel_args = _configuration(env)
+        self._kernel_args = kernel_args
         self._kernel = _core.LocomotionRewardKernel(self.body, **kernel_args)
         expected = tuple(env.unwrapped.observation_space.shape)
         if expected != (self._kernel.obs_dim,):
@@ -95,6 +96,17 @@ class MujocoLocomotionReward(RewardOracle):
                 "pass a stock env or a CallableOracle of your own reward",
                 "env",
             )
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The Rust kernel is rebuilt from its arguments: copies and pickles (gym.make(env.spec),
+        # subprocess vector envs) carry the configuration, not the extension object.
+        state = dict(self.__dict__)
+        del state["_kernel"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._kernel = _core.LocomotionRewardKernel(self.body, **self._kernel_args)
 
     @classmethod
     def supports(cls, env: Any) -> bool:
