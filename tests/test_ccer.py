@@ -158,3 +158,20 @@ def test_auto_reward_source_uses_env_reward_only_for_exact_oracles() -> None:
     approx.reset(seed=0)
     # The +1 bias cancels in the oracle's own difference: the regret is the true spread.
     assert approx.step(0)[1] == pytest.approx(0.1, abs=1e-6)
+
+
+@pytest.mark.parametrize("env_id", ["Hopper-v5", "highway-fast-v0"])
+def test_analytic_oracles_survive_copy_and_pickle(env_id: str) -> None:
+    import copy
+    import pickle
+
+    if env_id.startswith("highway"):
+        import highway_env  # noqa: F401
+    env = gym.make(env_id)
+    oracle = rw.oracles.for_env(env)
+    obs, _ = env.reset(seed=0)
+    act = np.asarray([env.action_space.sample()])
+    want = oracle(np.asarray(obs)[None], act)
+    for clone in (copy.deepcopy(oracle), pickle.loads(pickle.dumps(oracle))):
+        np.testing.assert_array_equal(clone(np.asarray(obs)[None], act), want)
+    env.close()

@@ -7,7 +7,7 @@ import datetime
 import os
 import platform
 
-from rad_wrappers.bench import sampler, step
+from rad_wrappers.bench import regret_source, sampler, step
 
 
 def _machine() -> str:
@@ -23,7 +23,7 @@ def _machine() -> str:
 def main(argv: list[str] | None = None) -> None:
     """Prints the tables as markdown."""
     parser = argparse.ArgumentParser(prog="python -m rad_wrappers.bench", description=__doc__)
-    parser.add_argument("--only", choices=["sampler", "step"], help="run one table only")
+    parser.add_argument("--only", choices=["sampler", "step", "regret-source"], help="run one table only")
     parser.add_argument("--steps", type=int, default=2000, help="env steps per step-time measurement")
     args = parser.parse_args(argv)
     print(f"machine: {_machine()}; date: {datetime.date.today().isoformat()}\n")
@@ -40,6 +40,13 @@ def main(argv: list[str] | None = None) -> None:
         print("|---|---|---|---|---|")
         for r in step.run(args.steps):
             print(f"| {r['env']} | {r['steps']} | {r['bare_us']:.1f} | {r['ccer_us']:.1f} | {100 * r['added']:+.1f} % |")
+        print()
+    if args.only in (None, "regret-source"):
+        print("## Regret with R(z, a) from the env or from the oracle (Hopper-v5, random actions, eps = 3/255, K = 10)\n")
+        print("| env | R(z, a) from | steps | regret mean | std | max | share of zero regrets |")
+        print("|---|---|---|---|---|---|---|")
+        for r in regret_source.run():
+            print(f"| {r['env']} | {r['source']} | {r['steps']} | {r['mean']:.4f} | {r['std']:.4f} | {r['max']:.3f} | {100 * r['zero']:.1f} % |")
         print()
 
 

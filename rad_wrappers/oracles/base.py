@@ -49,6 +49,33 @@ class RewardOracle(ABC):
         return None
 
 
+class KernelOracle(RewardOracle):
+    """An oracle whose arithmetic lives in a Rust kernel of ``rad_wrappers._core``.
+
+    The kernel is built from plain arguments kept beside it, so copies and pickles
+    (``gym.make(env.spec)`` deep-copies wrapper arguments; subprocess vector envs pickle)
+    carry the configuration and rebuild the kernel instead of copying the extension object.
+    """
+
+    _kernel: Any
+
+    def _build_kernel(self, name: str, *args: Any, **kwargs: Any) -> None:
+        from rad_wrappers import _core
+
+        self._kernel_spec = (name, args, kwargs)
+        self._kernel = getattr(_core, name)(*args, **kwargs)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state.pop("_kernel", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        name, args, kwargs = self._kernel_spec
+        self._build_kernel(name, *args, **kwargs)
+
+
 def _batch_len(x: Any, arg: str) -> int:
     try:
         return len(x)

@@ -6,9 +6,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from rad_wrappers import _core
 from rad_wrappers.error import InvalidArgumentError, OracleError, ShapeError
-from rad_wrappers.oracles.base import RewardOracle
+from rad_wrappers.oracles.base import KernelOracle
 
 __all__ = ["MujocoLocomotionReward"]
 
@@ -23,7 +22,7 @@ _OLDER = {"hopper": "Hopper", "walker2d": "Walker2d", "half_cheetah": "HalfCheet
 _UNBOUNDED = (float("-inf"), float("inf"))
 
 
-class MujocoLocomotionReward(RewardOracle):
+class MujocoLocomotionReward(KernelOracle):
     """Reward ``R(s, a)`` of Hopper-v5, Walker2d-v5, HalfCheetah-v5 or Ant-v5 from observation and action.
 
     The weights, healthy ranges and observation layout are read from the env
@@ -86,8 +85,7 @@ class MujocoLocomotionReward(RewardOracle):
 
     def __init__(self, env: Any) -> None:
         self.env_id, self.body, kernel_args = _configuration(env)
-        self._kernel_args = kernel_args
-        self._kernel = _core.LocomotionRewardKernel(self.body, **kernel_args)
+        self._build_kernel("LocomotionRewardKernel", self.body, **kernel_args)
         expected = tuple(env.unwrapped.observation_space.shape)
         if expected != (self._kernel.obs_dim,):
             raise OracleError(
@@ -96,17 +94,6 @@ class MujocoLocomotionReward(RewardOracle):
                 "pass a stock env or a CallableOracle of your own reward",
                 "env",
             )
-
-    def __getstate__(self) -> dict[str, Any]:
-        # The Rust kernel is rebuilt from its arguments: copies and pickles (gym.make(env.spec),
-        # subprocess vector envs) carry the configuration, not the extension object.
-        state = dict(self.__dict__)
-        del state["_kernel"]
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._kernel = _core.LocomotionRewardKernel(self.body, **self._kernel_args)
 
     @classmethod
     def supports(cls, env: Any) -> bool:
