@@ -4,9 +4,29 @@ Gymnasium wrappers over a Rust core implementing Belaire et al., *Regret-based
 Defense in Adversarial Reinforcement Learning* (AAMAS 2024).
 """
 
-from rad_wrappers import error, oracles
+from rad_wrappers import attacks, error, oracles, schedules, snapshots, victims
+from rad_wrappers.attack_wrappers import CriticalPoint, ObservationAttack, TimedAttack, VectorObservationAttack
 from rad_wrappers.ccer import CCERReward, VectorCCERReward
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
+from rad_wrappers.schedules import Always, Bernoulli, Every, Never
 
-__all__ = ["CCERReward", "VectorCCERReward", "NeighbourhoodSampler", "error", "oracles"]
+__all__ = [
+    "CCERReward",
+    "VectorCCERReward",
+    "NeighbourhoodSampler",
+    "ObservationAttack",
+    "VectorObservationAttack",
+    "TimedAttack",
+    "CriticalPoint",
+    "Every",
+    "Always",
+    "Never",
+    "Bernoulli",
+    "attacks",
+    "error",
+    "oracles",
+    "schedules",
+    "snapshots",
+    "victims",
+]
 __version__ = "0.1.0"

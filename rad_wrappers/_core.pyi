@@ -47,4 +47,215 @@ def ccer_regret(
 
 # --- MuJoCo locomotion oracle -------------------------------------------------
 
+class LocomotionRewardKernel:
+    """Analytic reward of one Hopper/Walker2d/HalfCheetah/Ant v5 configuration.
+
+    ``r = forward_reward_weight * qvel[0] + healthy_reward * [healthy] - ctrl_cost_weight * sum(a**2)
+    - contact_cost_weight * sum(clip(cfrc_ext, contact_force_range)**2)``, judged on the observation
+    ``[qpos[skipped_qpos:], qvel, cfrc_ext[1:]]``.
+
+    Args:
+        body: ``"hopper"``, ``"walker2d"``, ``"halfcheetah"`` or ``"ant"``.
+        skipped_qpos: leading qpos left out of the observation (``observation_structure["skipped_qpos"]``).
+        nq: ``model.nq``.
+        nv: ``model.nv``.
+        contact_forces: contact-force values after ``qvel`` (Ant; 0 if not observed).
+        action_dim: width of one action.
+        forward_reward_weight: weight of the x-velocity.
+        ctrl_cost_weight: weight of ``sum(a**2)``.
+        healthy_reward: paid while healthy (ignored for HalfCheetah).
+        healthy_z_range: torso height bounds (open for Hopper/Walker2d, closed for Ant).
+        healthy_angle_range: torso pitch bounds (Hopper, Walker2d).
+        healthy_state_range: bounds of ``state_vector()[2:]`` (Hopper).
+        contact_cost_weight: weight of the squared clipped contact forces (Ant).
+        contact_force_range: clip range of the contact forces (Ant).
+    """
+
+    def __init__(
+        self,
+        body: str,
+        *,
+        skipped_qpos: int,
+        nq: int,
+        nv: int,
+        contact_forces: int,
+        action_dim: int,
+        forward_reward_weight: float,
+        ctrl_cost_weight: float,
+        healthy_reward: float,
+        healthy_z_range: tuple[float, float],
+        healthy_angle_range: tuple[float, float],
+        healthy_state_range: tuple[float, float],
+        contact_cost_weight: float,
+        contact_force_range: tuple[float, float],
+    ) -> None: ...
+    def rewards(self, obs: npt.NDArray[np.float64], actions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Rewards ``[M]`` of ``obs [M, obs_dim]`` and ``actions [M, action_dim]``."""
+    def terms(self, obs: npt.NDArray[np.float64], actions: npt.NDArray[np.float64]) -> dict[str, npt.NDArray[np.float64]]:
+        """``{"forward", "ctrl_cost", "healthy", "contact_cost"}``, each ``[M]``; costs are positive."""
+    @property
+    def body(self) -> str:
+        """The body model."""
+    @property
+    def obs_dim(self) -> int:
+        """Width of one observation."""
+    @property
+    def action_dim(self) -> int:
+        """Width of one action."""
+
 # --- highway-env oracle -------------------------------------------------------
+
+class HighwayRewardKernel:
+    """highway-env rewards of Kinematics observations, one decision step ahead.
+
+    Built by ``rad_wrappers.oracles.HighwayReward`` from an env's config; see
+    docs/oracles-highway.md for the formulas.
+
+    Args:
+        form: ``"highway"``, ``"merge"``, ``"roundabout"`` or ``"intersection"``.
+        features: the observation's feature names, in order.
+        ranges: ``(name, low, high)`` normalisation ranges (empty when ``normalize`` is off).
+        vehicles: vehicle rows ``V`` (row 0 the ego).
+        absolute: whether the other rows are absolute (else relative to the ego).
+        weights: config weights by name (``collision_reward``, ``right_lane_reward``,
+            ``high_speed_reward``, ``lane_change_reward``, ``merging_speed_reward``, ``arrived_reward``).
+        speed_range: ``reward_speed_range`` [m/s].
+        normalize: ``normalize_reward``.
+        target_speeds: the MDP vehicle's target speeds [m/s], increasing.
+        frames: simulation frames per decision step.
+        dt: seconds per frame.
+        tau_speed: the speed controller's time constant [s].
+        tau_lateral: time constant [s] of the approach to the target lane (straight roads).
+        collision_frames: frames ``0..=collision_frames`` of the step tested for overlap.
+        lanes: ``(count, width)`` of straight lanes (highway, merge), else ``None``.
+        actions: per action code, ``(lane_shift, speed_shift, counts_as_lane_change)``.
+        exits: exit lanes ``(x, y, dx, dy, min_longitudinal, half_width)`` (intersection).
+        ramp: access lane ``(x_min, x_max, y, half_width, target_speed)`` (merge), else ``None``.
+        vehicle_size: ``(length, width)`` [m] of the overlap test.
+    """
+
+    def __init__(
+        self,
+        *,
+        form: str,
+        features: list[str],
+        ranges: list[tuple[str, float, float]],
+        vehicles: int,
+        absolute: bool,
+        weights: dict[str, float],
+        speed_range: tuple[float, float],
+        normalize: bool,
+        target_speeds: list[float],
+        frames: int,
+        dt: float,
+        tau_speed: float,
+        tau_lateral: float,
+        collision_frames: int,
+        lanes: tuple[int, float] | None,
+        actions: list[tuple[int, int, bool]],
+        exits: list[tuple[float, float, float, float, float, float]],
+        ramp: tuple[float, float, float, float, float] | None,
+        vehicle_size: tuple[float, float],
+    ) -> None: ...
+    def rewards(
+        self, obs: npt.NDArray[np.float64], actions: npt.NDArray[np.int64] | npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.float64]:
+        """``[M]`` rewards of ``[M, V*F]`` observations and ``[M]`` action codes."""
+    def terms(
+        self, obs: npt.NDArray[np.float64], actions: npt.NDArray[np.int64] | npt.NDArray[np.float64]
+    ) -> dict[str, npt.NDArray[np.float64]]:
+        """The unweighted terms by name, ``[M]`` each."""
+    @property
+    def features(self) -> int:
+        """Features per vehicle row."""
+    @property
+    def vehicles(self) -> int:
+        """Vehicle rows."""
+
+# --- attacks (projection, sign steps) -------------------------------------------
+
+class AttackKernel:
+    """The threat set ``{z : ‖z − s‖_p ≤ eps·unit} ∩ [low, high]`` of an attack, on flattened rows.
+
+    Row ``i`` of every batch draws its gradient noise from random stream ``i`` of ``seed``.
+
+    Args:
+        eps: one radius, or one per feature, in units of ``unit``.
+        low: lower bounds per feature of the space the attack works in (``-inf`` where unbounded).
+        high: upper bounds per feature (``inf`` where unbounded).
+        norm: ``"linf"`` or ``"l2"``.
+        unit: raw units per unit of ``eps`` (255 for uint8 images, else 1).
+        seed: the seed of every noise stream.
+    """
+
+    def __init__(self, eps: list[float], low: list[float], high: list[float], norm: str, unit: float, seed: int) -> None: ...
+    def project(self, centre: npt.NDArray[np.float64], point: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """``[N, D]`` points moved into the ball around each ``centre`` row and the bounds."""
+    def step(
+        self,
+        centre: npt.NDArray[np.float64],
+        point: npt.NDArray[np.float64],
+        grad: npt.NDArray[np.float64],
+        step_size: list[float],
+        noise: float = 0.0,
+    ) -> npt.NDArray[np.float64]:
+        """``Π(point + step_size ⊙ dir(grad + noise·ξ))``: ``dir`` is ``sign`` (L∞) or ``g/‖g‖₂`` (L2), zero for a
+        zero gradient; ``ξ`` standard normal; ``step_size`` one value or one per feature, in raw units."""
+    def reseed(self, seed: int) -> None:
+        """Restarts every noise stream from ``seed``."""
+
+def round_toward(
+    centre: npt.NDArray[np.float32] | npt.NDArray[np.float64] | npt.NDArray[np.uint8],
+    point: npt.NDArray[np.float64],
+    low: list[float],
+    high: list[float],
+) -> npt.NDArray[np.generic]:
+    """``point [N, D]`` clipped to ``[low, high]`` and rounded into ``centre``'s dtype toward ``centre``
+    (never farther from it in any feature)."""
+
+# --- schedules and critical-point bookkeeping -----------------------------------
+
+def every_mask(steps: list[int], episodes: list[int], t_adv: int, offset: int = 0) -> npt.NDArray[np.bool_]:
+    """Whether ``Every(t_adv, offset)`` attacks each ``(step, episode)`` pair: ``step ≡ episode + offset (mod t_adv)``."""
+
+def bernoulli_mask(steps: list[int], episodes: list[int], p: float, seed: int) -> npt.NDArray[np.bool_]:
+    """Whether ``Bernoulli(p, seed)`` attacks each pair: a counter-based draw of ``(seed, episode, step)``."""
+
+class TopFractionKernel:
+    """Online top-fraction selection: a score is admitted iff its rank among the last ``window``
+    scores (itself included, ties broken at random) lies in the top ``fraction`` of them.
+
+    Args:
+        fraction: the share of scores to admit, in [0, 1].
+        window: how many recent scores the rank is taken over (>= 1).
+        seed: seed of the tie-breaking stream.
+    """
+
+    def __init__(self, fraction: float, window: int, seed: int) -> None: ...
+    def admit(self, scores: list[float]) -> npt.NDArray[np.bool_]:
+        """Adds each score in turn; ``True`` where it is in the top fraction."""
+    def clear(self) -> None:
+        """Forgets every score."""
+    def reseed(self, seed: int) -> None:
+        """Forgets every score and restarts the tie-breaking stream from ``seed``."""
+    @property
+    def seen(self) -> int:
+        """Scores currently in the window."""
+    @property
+    def fraction(self) -> float:
+        """The admitted fraction."""
+    @property
+    def window(self) -> int:
+        """The window length."""
+
+def forced_sequences(n_actions: int, n: int, max_sequences: int, seed: int, draw: int) -> npt.NDArray[np.int64]:
+    """``[S, n]`` forced action sequences: all ``n_actions**n`` in lexicographic order if there are at most
+    ``max_sequences``, else ``max_sequences`` distinct ones drawn from stream ``draw`` of ``seed``."""
+
+def forced_box_sequences(
+    low: list[float], high: list[float], n: int, count: int, seed: int, draw: int
+) -> npt.NDArray[np.float64]:
+    """``[count, n, D]`` action sequences uniform in ``[low, high]`` from stream ``draw`` of ``seed``."""
+
+def critical_choice(damages: list[float], delta: float) -> int | None:
+    """The index of the first largest damage if it exceeds ``delta``, else ``None``."""

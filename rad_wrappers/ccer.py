@@ -26,7 +26,7 @@ from gymnasium.vector.vector_env import ArrayType, AutoresetMode
 from rad_wrappers import _core
 from rad_wrappers.error import InvalidArgumentError, OracleError, UnknownChoiceError
 from rad_wrappers.neighbourhood import NeighbourhoodSampler, resolve_seed
-from rad_wrappers.oracles.base import RewardOracle
+from rad_wrappers.oracles.base import KernelOracle, RewardOracle
 
 __all__ = ["CCERReward", "VectorCCERReward", "RegretSignal"]
 
@@ -52,6 +52,8 @@ class RegretSignal:
         reward_source: ``"env"`` (``R(z_t, a_t)`` is the env's reward), ``"oracle"``, or ``"auto"``
             (the env's for an exact oracle, the oracle's otherwise).
         update_oracle: feed the real transitions to ``oracle.update`` (learned oracles fit on them).
+        fused: let analytic oracles with a Rust kernel run sampling, scoring and the reduction
+            in one Rust call (same numbers as the general path, less overhead).
     """
 
     def __init__(
@@ -65,6 +67,7 @@ class RegretSignal:
         seed: int | None,
         reward_source: str,
         update_oracle: bool,
+        fused: bool = True,
     ) -> None:
         if not callable(oracle):
             raise OracleError(
@@ -85,6 +88,15 @@ class RegretSignal:
         self.base_seed = self.sampler.seed
         self.reward_source = reward_source
         self.update_oracle = bool(update_oracle)
+        # Analytic oracles with a Rust kernel take the fused path: one call per step.
+        self._fused = getattr(oracle, "_kernel", None) if isinstance(oracle, KernelOracle) and fused else None
+
+    def _fused_step(self, flat: np.ndarray, actions: Any, env_rewards: Any) -> dict[str, np.ndarray]:
+        """Sampling, scoring and reduction in one Rust call (analytic oracles)."""
+        acts = np.asarray(actions, dtype=np.float64).reshape(flat.shape[0], -1)
+        env_r = np.asarray(env_rewards, dtype=np.float64).reshape(flat.shape[0]) if self.reward_source == "env" else None
+        regret, nb_min, observed = _core.ccer_step(self.sampler._kernel, self._fused, flat, acts, env_r)
+        return {"ccer_regret": regret, "neighbour_reward_min": nb_min, "observed_reward": observed}
 
     def reseed(self, reset_seed: int) -> None:
         """Restart the neighbourhood streams for an episode begun with ``reset(seed=reset_seed)``."""
@@ -110,10 +122,17 @@ class RegretSignal:
         Returns:
             ``ccer_regret``, ``neighbour_reward_min`` and ``observed_reward`` (``R(z_t, a_t)``), each ``[N]``.
         """
-        flat, _ = self.sampler.flat_batch(observations)
-        if flat.shape[0] != len(actions):
-            flat = flat.reshape(len(actions), -1)
-        n, k = flat.shape[0], self.sampler.k
+        sampler = self.sampler
+        n_act = len(actions)
+        if type(observations) is np.ndarray and observations.dtype == sampler.dtype and observations.flags.c_contiguous:
+            flat = observations.reshape(n_act, sampler.dim)
+        else:
+            flat, _ = sampler.flat_batch(observations)
+            if flat.shape[0] != n_act:
+                flat = flat.reshape(n_act, -1)
+        if self._fused is not None:
+            return self._fused_step(flat, actions, env_rewards)
+        n, k = flat.shape[0], sampler.k
         neighbours = self.sampler._kernel.sample(flat).reshape(n * k, -1)
         actions = np.asarray(actions)
         repeated = np.repeat(actions, k, axis=0)
@@ -252,15 +271,21 @@ class CCERReward(gym.Wrapper[ObsType, ActType, ObsType, ActType], gym.utils.Reco
         if self._last_obs is None:
             raise gym.error.ResetNeeded("call reset() before step() on a CCERReward env")
         obs, reward, terminated, truncated, info = self.env.step(action)
-        act = np.asarray(action)[None]
-        out = self.signal.compute(self._batch(self._last_obs), act, np.asarray([float(reward)]))
-        regret = float(out["ccer_regret"][0])
+        reward = float(reward)
+        signal, last = self.signal, self._last_obs
+        if signal._fused is not None and type(last) is np.ndarray and last.dtype == signal.sampler.dtype:
+            # One Rust call: sample, score, reduce (analytic oracles; nothing to learn).
+            env_r = reward if signal.reward_source == "env" else None
+            regret, nb_min, _ = _core.ccer_step_one(signal.sampler._kernel, signal._fused, last, action, env_r)
+        else:
+            out = signal.compute(self._batch(last), np.asarray(action)[None], np.asarray([reward]))
+            regret, nb_min = float(out["ccer_regret"][0]), float(out["neighbour_reward_min"][0])
         info = dict(info)
-        info["env_reward"] = float(reward)
+        info["env_reward"] = reward
         info["ccer_regret"] = regret
-        info["neighbour_reward_min"] = float(out["neighbour_reward_min"][0])
+        info["neighbour_reward_min"] = nb_min
         self._last_obs = obs
-        new_reward = regret if self.output == "regret" else float(reward) - self.beta * regret
+        new_reward = regret if self.output == "regret" else reward - self.beta * regret
         return obs, new_reward, terminated, truncated, info
 
     def _batch(self, obs: Any) -> Any:

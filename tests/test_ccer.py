@@ -175,3 +175,51 @@ def test_analytic_oracles_survive_copy_and_pickle(env_id: str) -> None:
     for clone in (copy.deepcopy(oracle), pickle.loads(pickle.dumps(oracle))):
         np.testing.assert_array_equal(clone(np.asarray(obs)[None], act), want)
     env.close()
+
+
+@pytest.mark.parametrize("env_id", ["Hopper-v5", "highway-fast-v0"])
+@pytest.mark.parametrize("source", ["env", "oracle"])
+def test_fused_path_gives_the_general_paths_numbers(env_id: str, source: str) -> None:
+    if env_id.startswith("highway"):
+        import highway_env  # noqa: F401
+    env = gym.make(env_id)
+    oracle = rw.oracles.for_env(env)
+    obs, _ = env.reset(seed=0)
+    env.action_space.seed(0)
+    fused = rw.ccer.RegretSignal(env.observation_space, oracle, 3 / 255, 10, "linf", "uniform", 7, source, False)
+    general = rw.ccer.RegretSignal(env.observation_space, oracle, 3 / 255, 10, "linf", "uniform", 7, source, False, fused=False)
+    assert fused._fused is not None and general._fused is None
+    for _ in range(5):
+        a = env.action_space.sample()
+        next_obs, r, term, trunc, _ = env.step(a)
+        batch = np.asarray(obs)[None]
+        one, two = fused.compute(batch, np.asarray(a)[None], np.asarray([r])), general.compute(batch, np.asarray(a)[None], np.asarray([r]))
+        for key in one:
+            np.testing.assert_allclose(one[key], two[key], rtol=0, atol=1e-12)
+        obs = next_obs
+        if term or trunc:
+            break
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ["Hopper-v5", "highway-fast-v0"])
+def test_single_env_fast_path_matches_the_general_path(env_id: str) -> None:
+    if env_id.startswith("highway"):
+        import highway_env  # noqa: F401
+
+    def run(fused: bool) -> list[tuple[float, float]]:
+        env = rw.CCERReward(gym.make(env_id), "auto", eps=3 / 255, k=10, seed=4)
+        if not fused:
+            env.signal._fused = None
+        env.reset(seed=1)
+        env.action_space.seed(1)
+        out = []
+        for _ in range(8):
+            _, r, term, trunc, info = env.step(env.action_space.sample())
+            out.append((r, info["neighbour_reward_min"]))
+            if term or trunc:
+                break
+        env.close()
+        return out
+
+    np.testing.assert_allclose(run(True), run(False), rtol=0, atol=1e-12)

@@ -45,3 +45,26 @@ class LinearRewardEnv(gym.Env[np.ndarray, int]):
         self._s = np.clip(self._s + drift + self.np_random.normal(0, 0.05, size=self._s.shape), -0.9, 0.9)
         self._t += 1
         return self._s.astype(self.observation_space.dtype), reward, False, self._t >= self.horizon, {}
+
+
+class ForgetfulCopyEnv(gym.Env[np.ndarray, int]):
+    """A counter whose deep copy starts over at 0, as a deep-copied MuJoCo or ALE env does."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Box(0.0, 1000.0, shape=(1,), dtype=np.float32)
+        self.action_space = spaces.Discrete(2)
+        self.count = 0
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> "ForgetfulCopyEnv":
+        return ForgetfulCopyEnv()
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.count = 0
+        return np.array([self.count], dtype=np.float32), {}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self.count += 1 + int(action)
+        return np.array([self.count], dtype=np.float32), float(self.count), False, False, {}

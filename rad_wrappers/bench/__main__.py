@@ -36,10 +36,10 @@ def main(argv: list[str] | None = None) -> None:
         print()
     if args.only in (None, "step"):
         print("## CCERReward step time over the bare env (analytic oracle, K = 10)\n")
-        print("| env | steps | bare µs/step | CCERReward µs/step | added |")
+        print("| env | steps × rounds | bare µs/step | CCERReward µs/step | added |")
         print("|---|---|---|---|---|")
         for r in step.run(args.steps):
-            print(f"| {r['env']} | {r['steps']} | {r['bare_us']:.1f} | {r['ccer_us']:.1f} | {100 * r['added']:+.1f} % |")
+            print(f"| {r['env']} | {r['steps']} × {r['rounds']} | {r['bare_us']:.1f} | {r['ccer_us']:.1f} | {100 * r['added']:+.1f} % |")
         print()
     if args.only in (None, "regret-source"):
         print("## Regret with R(z, a) from the env or from the oracle (Hopper-v5, random actions, eps = 3/255, K = 10)\n")

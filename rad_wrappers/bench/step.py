@@ -1,7 +1,8 @@
 """Step time of CCERReward (analytic oracle, K = 10) over the bare env.
 
 Both envs replay the same seeded random action sequence; the two are timed in
-alternating rounds so drifts in machine load hit both alike.
+alternating rounds so drifts in machine load hit both alike, and each reports its
+fastest round (the least disturbed by other work on the machine).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ def _roll(env: gym.Env[Any, Any], actions: list[Any]) -> float:
     return time.perf_counter() - t0
 
 
-def run(steps: int = 2000, rounds: int = 5) -> list[dict[str, Any]]:
+def run(steps: int = 2000, rounds: int = 15) -> list[dict[str, Any]]:
     """One row per env: µs per step bare and wrapped, and the added fraction."""
     rows = []
     for env_id, share in ENVS:
@@ -44,8 +45,8 @@ def run(steps: int = 2000, rounds: int = 5) -> list[dict[str, Any]]:
         for _ in range(rounds):
             t_bare.append(_roll(bare, actions))
             t_ccer.append(_roll(wrapped, actions))
-        b, c = float(np.median(t_bare)) / n, float(np.median(t_ccer)) / n
-        rows.append({"env": env_id, "steps": n * rounds, "bare_us": b * 1e6, "ccer_us": c * 1e6, "added": c / b - 1})
+        b, c = min(t_bare) / n, min(t_ccer) / n
+        rows.append({"env": env_id, "steps": n, "rounds": rounds, "bare_us": b * 1e6, "ccer_us": c * 1e6, "added": c / b - 1})
         bare.close()
         wrapped.close()
     return rows

@@ -6,8 +6,8 @@ import time
 from typing import Callable
 
 
-def per_call(fn: Callable[[], object], min_time: float = 0.2, repeats: int = 5) -> float:
-    """Median over ``repeats`` rounds of the mean seconds per call, each round lasting at least ``min_time``."""
+def per_call(fn: Callable[[], object], min_time: float = 0.2, repeats: int = 7) -> float:
+    """Fastest of ``repeats`` rounds (the least disturbed by other work) of the mean seconds per call; each round lasts about ``min_time``."""
     fn()
     n = 1
     while True:
@@ -24,5 +24,4 @@ def per_call(fn: Callable[[], object], min_time: float = 0.2, repeats: int = 5) 
         for _ in range(n):
             fn()
         rounds.append((time.perf_counter() - t0) / n)
-    rounds.sort()
-    return rounds[len(rounds) // 2]
+    return min(rounds)

@@ -17,5 +17,15 @@ fn main() -> Result<(), rad_core::CoreError> {
         let dt = t.elapsed().as_secs_f64() / reps as f64;
         println!("N={n} K={k} D={d}: {:.1} us/call, {:.2} ns/element", dt * 1e6, dt * 1e9 / (n * k * d) as f64);
     }
+    let d = 4 * 84 * 84;
+    let ball = Ball::new(Norm::Linf, vec![3.0 / 255.0])?;
+    let mut s = NeighbourhoodSampler::new(ball, 10, Mode::Uniform, false, vec![0.0; d], vec![255.0; d], 0)?;
+    let obs = Array2::<u8>::from_shape_fn((8, d), |(i, j)| ((i * 7 + j) % 256) as u8);
+    let t = Instant::now();
+    for _ in 0..20 {
+        std::hint::black_box(s.sample(obs.view())?);
+    }
+    let dt = t.elapsed().as_secs_f64() / 20.0;
+    println!("uint8 N=8 K=10 D={d}: {:.1} us/call, {:.2} ns/element", dt * 1e6, dt * 1e9 / (8 * 10 * d) as f64);
     Ok(())
 }

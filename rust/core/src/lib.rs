@@ -6,12 +6,15 @@
 //! `N(z) = {s : ‖s − z‖_p ≤ ε} ∩ bounds`, the per-step CCER regret reduction,
 //! and the analytic reward oracles used to score neighbours.
 
+pub mod attack;
 pub mod ball;
+pub mod critical;
 pub mod error;
 pub mod neighbourhood;
 pub mod oracles;
 pub mod regret;
 pub mod rng;
+pub mod schedule;
 
 pub use ball::{Ball, Mode, Norm};
 pub use error::{CoreError, CoreResult};

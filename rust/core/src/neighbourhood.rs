@@ -30,6 +30,21 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
     /// One L∞ sample: each feature of `out` drawn in `[lo_j, hi_j]`, the row's
     /// ball ∩ bounds already rounded inward, so `out` never leaves it.
     fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]);
+    /// The row's ball ∩ bounds rounded inward: `lo_j = ⌈max(c_j − r_j, low_j)⌉`,
+    /// `hi_j = ⌊min(c_j + r_j, high_j)⌋` in this type's values.
+    fn row_bounds(centre: &[Self], radius: &[f64], low: &[f64], high: &[f64], lo: &mut [Self], hi: &mut [Self]) {
+        for (((((l, h), c), r), low), high) in lo.iter_mut().zip(hi.iter_mut()).zip(centre).zip(radius).zip(low).zip(high) {
+            let c = c.to_f64();
+            *l = Self::ceil_from((c - r).max(*low));
+            *h = Self::floor_from((c + r).min(*high));
+        }
+    }
+    /// All samples of one row: `block` holds `block.len() / centre.len()` samples.
+    fn linf_block(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], block: &mut [Self]) {
+        for sample in block.chunks_exact_mut(centre.len()) {
+            Self::linf_sample(rng, mode, centre, eps, lo, hi, sample);
+        }
+    }
 }
 
 /// A uniform draw in [-1, 1) built from 23 random bits: exponent of 1 and a
@@ -106,8 +121,9 @@ impl ObsScalar for f32 {
     #[inline]
     fn ceil_from(x: f64) -> Self {
         let r = x as f32;
+        let up = r.next_up();
         if (r as f64) < x {
-            r.next_up()
+            up
         } else {
             r
         }
@@ -115,8 +131,9 @@ impl ObsScalar for f32 {
     #[inline]
     fn floor_from(x: f64) -> Self {
         let r = x as f32;
+        let down = r.next_down();
         if (r as f64) > x {
-            r.next_down()
+            down
         } else {
             r
         }
@@ -143,6 +160,30 @@ impl ObsScalar for f32 {
             Mode::Sign => for_each_sign(rng, out.len(), |j, up| out[j] = if up { hi[j] } else { lo[j] }),
         }
     }
+    fn linf_block(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], block: &mut [Self]) {
+        if mode == Mode::Sign {
+            for sample in block.chunks_exact_mut(centre.len()) {
+                Self::linf_sample(rng, mode, centre, eps, lo, hi, sample);
+            }
+            return;
+        }
+        // One long noise pass over every sample of the row, then one vectorised
+        // combine per sample: fewer, longer loops than sample by sample.
+        let mut pairs = block.chunks_exact_mut(2);
+        for pair in &mut pairs {
+            let w = rng.next();
+            pair[0] = symmetric_f32(w as u32);
+            pair[1] = symmetric_f32((w >> 32) as u32);
+        }
+        if let [last] = pairs.into_remainder() {
+            *last = symmetric_f32(rng.next() as u32);
+        }
+        for sample in block.chunks_exact_mut(centre.len()) {
+            for ((((o, &c), &e), &l), &h) in sample.iter_mut().zip(centre).zip(eps).zip(lo).zip(hi) {
+                *o = (c + e * *o).max(l).min(h);
+            }
+        }
+    }
 }
 
 impl ObsScalar for u8 {
@@ -159,35 +200,86 @@ impl ObsScalar for u8 {
     }
     #[inline]
     fn ceil_from(x: f64) -> Self {
-        x.ceil().clamp(0.0, 255.0) as u8
+        // On [0, 255] a cast truncates, i.e. floors; no libm call.
+        let x = x.max(0.0).min(255.0);
+        let r = x as u8;
+        r + u8::from((r as f64) < x)
     }
     #[inline]
     fn floor_from(x: f64) -> Self {
-        x.floor().clamp(0.0, 255.0) as u8
+        x.max(0.0).min(255.0) as u8
     }
     fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]) {
         match mode {
             Mode::Uniform => {
-                // Integer offsets uniform in [-m, m] by Lemire's multiply-shift on 32-bit
-                // halves of each draw (bias below (2m + 1) / 2^32).
-                for (block, start) in out.chunks_mut(2).zip((0..).step_by(2)) {
-                    let w = rng.next();
-                    for (i, o) in block.iter_mut().enumerate() {
-                        let j = start + i;
-                        let m = eps[j] as u64;
-                        let draw = (w >> (32 * i)) & 0xFFFF_FFFF;
-                        let v = centre[j] as i64 + ((draw * (2 * m + 1)) >> 32) as i64 - m as i64;
-                        *o = v.clamp(lo[j] as i64, hi[j] as i64) as u8;
-                    }
-                }
+                let mut noise = vec![0u16; out.len()];
+                fill_u16(rng, &mut noise);
+                combine_u8(centre, eps, lo, hi, &noise, out);
             }
             Mode::Sign => for_each_sign(rng, out.len(), |j, up| out[j] = if up { hi[j] } else { lo[j] }),
         }
+    }
+    fn linf_block(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], block: &mut [Self]) {
+        if mode == Mode::Sign {
+            for sample in block.chunks_exact_mut(centre.len()) {
+                Self::linf_sample(rng, mode, centre, eps, lo, hi, sample);
+            }
+            return;
+        }
+        // One sample's worth of noise at a time: the scratch stays in cache.
+        let mut noise = vec![0u16; centre.len()];
+        for sample in block.chunks_exact_mut(centre.len()) {
+            fill_u16(rng, &mut noise);
+            combine_u8(centre, eps, lo, hi, &noise, sample);
+        }
+    }
+    fn row_bounds(centre: &[Self], radius: &[f64], low: &[f64], high: &[f64], lo: &mut [Self], hi: &mut [Self]) {
+        // Integer arithmetic with saturation (vectorises); the bounds of a uint8 Box are integers.
+        for (((((l, h), &c), r), low), high) in lo.iter_mut().zip(hi.iter_mut()).zip(centre).zip(radius).zip(low).zip(high) {
+            let r = r.max(0.0).min(255.0) as u8;
+            *l = c.saturating_sub(r).max(Self::ceil_from(*low));
+            *h = c.saturating_add(r).min(Self::floor_from(*high));
+        }
+    }
+}
+
+/// Random 16-bit words, four per 64-bit draw.
+#[inline]
+fn fill_u16(rng: &mut Bulk, out: &mut [u16]) {
+    let mut quads = out.chunks_exact_mut(4);
+    for q in &mut quads {
+        let w = rng.next();
+        q[0] = w as u16;
+        q[1] = (w >> 16) as u16;
+        q[2] = (w >> 32) as u16;
+        q[3] = (w >> 48) as u16;
+    }
+    let rest = quads.into_remainder();
+    if !rest.is_empty() {
+        let w = rng.next();
+        for (i, o) in rest.iter_mut().enumerate() {
+            *o = (w >> (16 * i)) as u16;
+        }
+    }
+}
+
+/// Pixels `centre + offset` with offsets uniform in `[-m, m]` (`m = eps_j`): Lemire's
+/// multiply-shift on 16-bit draws, `⌊u·(2m + 1) / 2^16⌋ − m` (bias below (2m + 1)/2^16),
+/// clamped to the row's `[lo, hi]`. 16-bit lanes throughout, so it vectorises.
+#[inline]
+fn combine_u8(centre: &[u8], eps: &[u8], lo: &[u8], hi: &[u8], noise: &[u16], out: &mut [u8]) {
+    for (((((o, &c), &e), &l), &h), &u) in out.iter_mut().zip(centre).zip(eps).zip(lo).zip(hi).zip(noise) {
+        let span = 2 * e as u32 + 1;
+        let offset = ((u as u32 * span) >> 16) as i16 - e as i16;
+        *o = (c as i16 + offset).max(l as i16).min(h as i16) as u8;
     }
 }
 
 /// Elements per call above which rows are split over threads.
 const PARALLEL_THRESHOLD: usize = 1 << 16;
+
+/// Elements per chunk of rows handed to a thread.
+const CHUNK_ELEMENTS: usize = 1 << 14;
 
 /// Draws `K` neighbours per observation inside the ball and the bounds.
 #[derive(Debug, Clone)]
@@ -284,6 +376,14 @@ impl NeighbourhoodSampler {
             ));
         }
         for (i, row) in obs.outer_iter().enumerate() {
+            // A branch-free pass first (vectorises); locate the culprit only when there is one.
+            let ok = row.iter().zip(&self.low).zip(&self.high).fold(true, |ok, ((v, lo), hi)| {
+                let v = v.to_f64();
+                ok & (v >= *lo) & (v <= *hi)
+            });
+            if ok {
+                continue;
+            }
             for (j, v) in row.iter().enumerate() {
                 let v = v.to_f64();
                 if v.is_nan() {
@@ -322,12 +422,25 @@ impl NeighbourhoodSampler {
         if threads <= 1 {
             job.rows(src, &mut out, streams);
         } else {
-            let per = n.div_ceil(threads);
-            std::thread::scope(|scope| {
-                for ((s, o), st) in src.chunks(per * d).zip(out.chunks_mut(per * k * d)).zip(streams.chunks_mut(per)) {
-                    let job = &job;
-                    scope.spawn(move || job.rows(s, o, st));
+            // Rows go out in small chunks to whichever thread is free (the caller's too), so a
+            // core busy with other work slows the call down no more than running serially.
+            let per = (CHUNK_ELEMENTS / (k * d)).max(1);
+            let queue = std::sync::Mutex::new(src.chunks(per * d).zip(out.chunks_mut(per * k * d)).zip(streams.chunks_mut(per)));
+            let drain = || loop {
+                let next = match queue.lock() {
+                    Ok(mut q) => q.next(),
+                    Err(_) => None,
+                };
+                match next {
+                    Some(((s, o), st)) => job.rows(s, o, st),
+                    None => break,
                 }
+            };
+            std::thread::scope(|scope| {
+                for _ in 1..threads {
+                    scope.spawn(drain);
+                }
+                drain();
             });
         }
         Array3::from_shape_vec((n, k, d), out).map_err(|e| CoreError::invalid("obs", e.to_string()))
@@ -364,19 +477,16 @@ impl RowJob<'_> {
         let mut lo = vec![T::ceil_from(0.0); d];
         let mut hi = lo.clone();
         for ((centre, block), rng) in src.chunks(d).zip(out.chunks_mut(self.k * d)).zip(streams.iter_mut()) {
-            for j in 0..d {
-                let c = centre[j].to_f64();
-                lo[j] = T::ceil_from((c - radius[j]).max(self.low[j]));
-                hi[j] = T::floor_from((c + radius[j]).min(self.high[j]));
-            }
-            let mut lanes = Bulk::from_stream(rng);
-            for (s, sample) in block.chunks_mut(d).enumerate() {
-                if s == 0 && self.include_centre {
-                    sample.copy_from_slice(centre);
-                } else {
-                    T::linf_sample(&mut lanes, self.mode, centre, &eps_t, &lo, &hi, sample);
-                }
-            }
+            T::row_bounds(centre, &radius, &self.low, &self.high, &mut lo, &mut hi);
+            let mut bulk = Bulk::from_stream(rng);
+            let drawn = if self.include_centre {
+                let (first, rest) = block.split_at_mut(d);
+                first.copy_from_slice(centre);
+                rest
+            } else {
+                block
+            };
+            T::linf_block(&mut bulk, self.mode, centre, &eps_t, &lo, &hi, drawn);
         }
     }
 

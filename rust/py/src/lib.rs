@@ -4,16 +4,24 @@
 
 use pyo3::prelude::*;
 
+mod attack;
+mod critical;
 mod error;
 mod neighbourhood;
 mod oracles;
 mod regret;
+mod schedule;
 
 #[pymodule(gil_used = false)]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<neighbourhood::NeighbourhoodKernel>()?;
     m.add_function(wrap_pyfunction!(regret::ccer_regret, m)?)?;
+    m.add_function(wrap_pyfunction!(regret::ccer_step, m)?)?;
+    m.add_function(wrap_pyfunction!(regret::ccer_step_one, m)?)?;
     oracles::register(m)?;
+    attack::register(m)?;
+    schedule::register(m)?;
+    critical::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -12,7 +12,7 @@ const DETACH_THRESHOLD: usize = 1 << 14;
 /// Holds the sampler state (one random stream per row) behind a lock.
 #[pyclass(module = "rad_wrappers._core", name = "NeighbourhoodKernel")]
 pub struct NeighbourhoodKernel {
-    inner: Mutex<NeighbourhoodSampler>,
+    pub(crate) inner: Mutex<NeighbourhoodSampler>,
     k: usize,
 }
 

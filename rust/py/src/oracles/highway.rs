@@ -21,7 +21,7 @@ type TermColumn = (&'static str, fn(&HighwayTerms) -> f64);
 /// Holds the validated oracle; immutable, so shared freely across threads.
 #[pyclass(module = "rad_wrappers._core", name = "HighwayRewardKernel", frozen)]
 pub struct HighwayRewardKernel {
-    inner: HighwayReward,
+    pub(crate) inner: HighwayReward,
 }
 
 fn weights_from(w: &HashMap<String, f64>, speed_range: (f64, f64), normalize: bool) -> Result<RewardWeights, CoreError> {

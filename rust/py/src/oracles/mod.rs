@@ -2,8 +2,8 @@
 
 use pyo3::prelude::*;
 
-mod highway;
-mod mujoco;
+pub(crate) mod highway;
+pub(crate) mod mujoco;
 
 /// Adds the oracle classes and functions to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

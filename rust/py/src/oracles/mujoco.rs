@@ -9,7 +9,7 @@ use rad_core::oracles::mujoco::{Body, LocomotionParams, LocomotionReward, Observ
 /// The analytic reward of one Hopper/Walker2d/HalfCheetah/Ant v5 configuration.
 #[pyclass(module = "rad_wrappers._core", name = "LocomotionRewardKernel", frozen)]
 pub struct LocomotionRewardKernel {
-    inner: LocomotionReward,
+    pub(crate) inner: LocomotionReward,
 }
 
 #[pymethods]

@@ -1,0 +1,14 @@
+"""Observation attacks inside ``N(s) = {‖z − s‖_p ≤ eps} ∩ bounds``, measured in the victim's policy space.
+
+``RandomAttack`` (uniform noise), ``FGSM``, ``PGD`` (untargeted and targeted; action or critic
+objective), ``MAD`` (SA-PPO's maximal action difference with SGLD noise) and ``PolicyAttack``
+(a learned adversary choosing a neighbour or a bounded delta). See docs/attacks.md.
+"""
+
+from rad_wrappers.attacks.base import Attack, Threat
+from rad_wrappers.attacks.gradient import FGSM, PGD
+from rad_wrappers.attacks.mad import MAD
+from rad_wrappers.attacks.policy import PolicyAttack
+from rad_wrappers.attacks.random import RandomAttack
+
+__all__ = ["Attack", "Threat", "RandomAttack", "FGSM", "PGD", "MAD", "PolicyAttack"]

@@ -1,0 +1,128 @@
+"""Attack schedules: which step of which episode an adversary may perturb.
+
+A schedule is a pure function of ``(step, episode)`` (both 0-based), so it needs no
+state, gives the same answer whatever order it is asked in, and serves a vector env
+with one Rust call per step. The paper's testing protocol (appendix C) is
+:class:`Every`: attack every ``t_adv`` steps (2 on highway, 5 on Atari), the interval
+shifted by one between episodes, so that across ``t_adv`` consecutive episodes every
+step index is attacked exactly once.
+"""
+
+from __future__ import annotations
+
+import numbers
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from rad_wrappers import _core
+from rad_wrappers.error import InvalidArgumentError
+from rad_wrappers.neighbourhood import resolve_seed
+
+__all__ = ["Schedule", "Every", "Always", "Never", "Bernoulli"]
+
+
+def _as_index_array(values: np.ndarray | list[int] | int, arg: str) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(values))
+    if arr.dtype.kind not in "iu" or (arr.size and int(arr.min()) < 0):
+        raise InvalidArgumentError(f"`{arg}` must hold non-negative integers (0-based indices), got {values!r}", arg)
+    return arr.astype(np.uint64)
+
+
+class Schedule(ABC):
+    """Says whether step ``step`` of episode ``episode`` is attacked."""
+
+    def attacked(self, step: int, episode: int) -> bool:
+        """Whether step ``step`` (0-based) of episode ``episode`` (0-based) is attacked."""
+        return bool(self.mask(np.asarray([step]), np.asarray([episode]))[0])
+
+    @abstractmethod
+    def mask(self, steps: np.ndarray, episodes: np.ndarray) -> np.ndarray:
+        """Whether each ``(steps[i], episodes[i])`` pair is attacked, as a bool array."""
+
+    def _pairs(self, steps: np.ndarray, episodes: np.ndarray) -> tuple[list[int], list[int]]:
+        s, e = _as_index_array(steps, "steps"), _as_index_array(episodes, "episodes")
+        if e.size == 1 and s.size != 1:
+            e = np.full(s.shape, e[0])
+        return s.tolist(), e.tolist()
+
+
+class Every(Schedule):
+    """Attack step ``t`` of episode ``e`` iff ``t ≡ e + offset (mod t_adv)``.
+
+    Episode 0 is attacked at steps ``offset, offset + t_adv, …``, episode 1 one step
+    later, and so on: across ``t_adv`` consecutive episodes every step is attacked once.
+
+    Args:
+        t_adv: the attack interval (>= 1; 1 attacks every step).
+        offset: the attacked phase of episode 0.
+
+    Example:
+        >>> from rad_wrappers.schedules import Every
+        >>> s = Every(2)
+        >>> [s.attacked(t, 0) for t in range(4)], [s.attacked(t, 1) for t in range(4)]
+        ([True, False, True, False], [False, True, False, True])
+    """
+
+    def __init__(self, t_adv: int, offset: int = 0) -> None:
+        for name, value, low in (("t_adv", t_adv, 1), ("offset", offset, 0)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < low:
+                raise InvalidArgumentError(f"`{name}` must be an int >= {low}, got {value!r}", name)
+        self.t_adv = int(t_adv)
+        self.offset = int(offset)
+
+    def mask(self, steps: np.ndarray, episodes: np.ndarray) -> np.ndarray:
+        s, e = self._pairs(steps, episodes)
+        return _core.every_mask(s, e, self.t_adv, self.offset)
+
+    def __repr__(self) -> str:
+        return f"Every({self.t_adv})" if self.offset == 0 else f"Every({self.t_adv}, offset={self.offset})"
+
+
+class Always(Every):
+    """Attack every step (``Every(1)``)."""
+
+    def __init__(self) -> None:
+        super().__init__(1)
+
+    def __repr__(self) -> str:
+        return "Always()"
+
+
+class Never(Schedule):
+    """Attack no step (the clean baseline, with the same ``info`` fields)."""
+
+    def mask(self, steps: np.ndarray, episodes: np.ndarray) -> np.ndarray:
+        s, _ = self._pairs(steps, episodes)
+        return np.zeros(len(s), dtype=bool)
+
+    def __repr__(self) -> str:
+        return "Never()"
+
+
+class Bernoulli(Schedule):
+    """Attack each step with probability ``p``, a seeded draw owned by ``(seed, episode, step)``.
+
+    Args:
+        p: the attack probability, in [0, 1].
+        seed: seed of the draws (``None``: fresh entropy).
+
+    Example:
+        >>> from rad_wrappers.schedules import Bernoulli
+        >>> s = Bernoulli(0.3, seed=0)
+        >>> bool(s.attacked(5, 2) == Bernoulli(0.3, seed=0).attacked(5, 2))
+        True
+    """
+
+    def __init__(self, p: float, seed: int | None = None) -> None:
+        if isinstance(p, bool) or not isinstance(p, numbers.Real) or not 0.0 <= float(p) <= 1.0:
+            raise InvalidArgumentError(f"`p` must be a probability in [0, 1], got {p!r}", "p")
+        self.p = float(p)
+        self.seed = resolve_seed(seed)
+
+    def mask(self, steps: np.ndarray, episodes: np.ndarray) -> np.ndarray:
+        s, e = self._pairs(steps, episodes)
+        return _core.bernoulli_mask(s, e, self.p, self.seed)
+
+    def __repr__(self) -> str:
+        return f"Bernoulli({self.p}, seed={self.seed})"
