@@ -37,6 +37,7 @@ test-rust:
 	cargo test -p rad-core --quiet
 
 test-py: build
+	$(PY) -m mypy.stubtest rad_wrappers._core
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 test: test-rust test-py

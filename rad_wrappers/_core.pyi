@@ -1,10 +1,32 @@
 """Stubs of the Rust extension ``rad_wrappers._core`` (hand-written; checked by ``mypy.stubtest``)."""
 
+from typing import final
+
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Self
+
+__all__ = [
+    "NeighbourhoodKernel",
+    "ccer_regret",
+    "ccer_step",
+    "ccer_step_one",
+    "LocomotionRewardKernel",
+    "HighwayRewardKernel",
+    "AttackKernel",
+    "round_toward",
+    "every_mask",
+    "bernoulli_mask",
+    "TopFractionKernel",
+    "forced_sequences",
+    "forced_box_sequences",
+    "critical_choice",
+    "__version__",
+]
 
 __version__: str
 
+@final
 class NeighbourhoodKernel:
     """Batched neighbourhood sampler over flattened observations.
 
@@ -21,8 +43,8 @@ class NeighbourhoodKernel:
         seed: the seed of every stream.
     """
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         eps: list[float],
         low: list[float],
         high: list[float],
@@ -31,7 +53,7 @@ class NeighbourhoodKernel:
         mode: str,
         include_centre: bool,
         seed: int,
-    ) -> None: ...
+    ) -> Self: ...
     def sample(self, obs: npt.NDArray[np.float32] | npt.NDArray[np.float64] | npt.NDArray[np.uint8]) -> npt.NDArray[np.generic]:
         """``[N, K, D]`` samples of the ``[N, D]`` observations, same dtype."""
     def reseed(self, seed: int) -> None:
@@ -40,6 +62,28 @@ class NeighbourhoodKernel:
     def k(self) -> int:
         """Samples per observation."""
 
+def ccer_step(
+    sampler: NeighbourhoodKernel,
+    oracle: LocomotionRewardKernel | HighwayRewardKernel,
+    obs: npt.NDArray[np.float32] | npt.NDArray[np.float64] | npt.NDArray[np.uint8],
+    actions: npt.NDArray[np.float64],
+    env_reward: npt.NDArray[np.float64] | None = None,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Sample, score and reduce in one call: ``(regret, neighbour_min, observed_reward)``, each ``[N]``.
+
+    ``obs`` is ``[N, D]`` flattened, ``actions`` ``[N, A]`` (discrete codes as one column);
+    ``R(z, a)`` is ``env_reward`` when given, else the oracle's own.
+    """
+
+def ccer_step_one(
+    sampler: NeighbourhoodKernel,
+    oracle: LocomotionRewardKernel | HighwayRewardKernel,
+    obs: npt.NDArray[np.float32] | npt.NDArray[np.float64] | npt.NDArray[np.uint8],
+    action: float | npt.NDArray[np.float64] | npt.NDArray[np.float32] | npt.NDArray[np.int64],
+    env_reward: float | None = None,
+) -> tuple[float, float, float]:
+    """:func:`ccer_step` for one observation (any shape) and one action, as floats."""
+
 def ccer_regret(
     reward: npt.NDArray[np.float64], neighbour_rewards: npt.NDArray[np.float64]
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
@@ -47,6 +91,7 @@ def ccer_regret(
 
 # --- MuJoCo locomotion oracle -------------------------------------------------
 
+@final
 class LocomotionRewardKernel:
     """Analytic reward of one Hopper/Walker2d/HalfCheetah/Ant v5 configuration.
 
@@ -71,8 +116,8 @@ class LocomotionRewardKernel:
         contact_force_range: clip range of the contact forces (Ant).
     """
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         body: str,
         *,
         skipped_qpos: int,
@@ -88,7 +133,7 @@ class LocomotionRewardKernel:
         healthy_state_range: tuple[float, float],
         contact_cost_weight: float,
         contact_force_range: tuple[float, float],
-    ) -> None: ...
+    ) -> Self: ...
     def rewards(self, obs: npt.NDArray[np.float64], actions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Rewards ``[M]`` of ``obs [M, obs_dim]`` and ``actions [M, action_dim]``."""
     def terms(self, obs: npt.NDArray[np.float64], actions: npt.NDArray[np.float64]) -> dict[str, npt.NDArray[np.float64]]:
@@ -105,6 +150,7 @@ class LocomotionRewardKernel:
 
 # --- highway-env oracle -------------------------------------------------------
 
+@final
 class HighwayRewardKernel:
     """highway-env rewards of Kinematics observations, one decision step ahead.
 
@@ -134,8 +180,8 @@ class HighwayRewardKernel:
         vehicle_size: ``(length, width)`` [m] of the overlap test.
     """
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         *,
         form: str,
         features: list[str],
@@ -156,7 +202,7 @@ class HighwayRewardKernel:
         exits: list[tuple[float, float, float, float, float, float]],
         ramp: tuple[float, float, float, float, float] | None,
         vehicle_size: tuple[float, float],
-    ) -> None: ...
+    ) -> Self: ...
     def rewards(
         self, obs: npt.NDArray[np.float64], actions: npt.NDArray[np.int64] | npt.NDArray[np.float64]
     ) -> npt.NDArray[np.float64]:
@@ -174,6 +220,7 @@ class HighwayRewardKernel:
 
 # --- attacks (projection, sign steps) -------------------------------------------
 
+@final
 class AttackKernel:
     """The threat set ``{z : ‖z − s‖_p ≤ eps·unit} ∩ [low, high]`` of an attack, on flattened rows.
 
@@ -188,7 +235,8 @@ class AttackKernel:
         seed: the seed of every noise stream.
     """
 
-    def __init__(self, eps: list[float], low: list[float], high: list[float], norm: str, unit: float, seed: int) -> None: ...
+    def __new__(
+        cls, eps: list[float], low: list[float], high: list[float], norm: str, unit: float, seed: int) -> Self: ...
     def project(self, centre: npt.NDArray[np.float64], point: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """``[N, D]`` points moved into the ball around each ``centre`` row and the bounds."""
     def step(
@@ -221,6 +269,7 @@ def every_mask(steps: list[int], episodes: list[int], t_adv: int, offset: int = 
 def bernoulli_mask(steps: list[int], episodes: list[int], p: float, seed: int) -> npt.NDArray[np.bool_]:
     """Whether ``Bernoulli(p, seed)`` attacks each pair: a counter-based draw of ``(seed, episode, step)``."""
 
+@final
 class TopFractionKernel:
     """Online top-fraction selection: a score is admitted iff its rank among the last ``window``
     scores (itself included, ties broken at random) lies in the top ``fraction`` of them.
@@ -231,7 +280,8 @@ class TopFractionKernel:
         seed: seed of the tie-breaking stream.
     """
 
-    def __init__(self, fraction: float, window: int, seed: int) -> None: ...
+    def __new__(
+        cls, fraction: float, window: int, seed: int) -> Self: ...
     def admit(self, scores: list[float]) -> npt.NDArray[np.bool_]:
         """Adds each score in turn; ``True`` where it is in the top fraction."""
     def clear(self) -> None:
