@@ -17,6 +17,8 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
     const UNIT: f64;
     /// Whether values are integers.
     const INTEGER: bool;
+    /// Zero (all bits clear, so a zeroed buffer comes straight from the allocator).
+    const ZERO: Self;
     /// The value as f64.
     fn to_f64(self) -> f64;
     /// The nearest representable value to `v` that is no farther from `centre`
@@ -31,13 +33,23 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
     /// ball ∩ bounds already rounded inward, so `out` never leaves it.
     fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]);
     /// The row's ball ∩ bounds rounded inward: `lo_j = ⌈max(c_j − r_j, low_j)⌉`,
-    /// `hi_j = ⌊min(c_j + r_j, high_j)⌋` in this type's values.
-    fn row_bounds(centre: &[Self], radius: &[f64], low: &[f64], high: &[f64], lo: &mut [Self], hi: &mut [Self]) {
+    /// `hi_j = ⌊min(c_j + r_j, high_j)⌋` in this type's values. `radius_t` is the radius
+    /// in this type; `unbounded` says the bounds are the type's whole range.
+    #[allow(clippy::too_many_arguments)]
+    fn row_bounds(centre: &[Self], radius: &[f64], _radius_t: &[Self], low: &[f64], high: &[f64], _unbounded: bool, lo: &mut [Self], hi: &mut [Self]) {
         for (((((l, h), c), r), low), high) in lo.iter_mut().zip(hi.iter_mut()).zip(centre).zip(radius).zip(low).zip(high) {
             let c = c.to_f64();
             *l = Self::ceil_from((c - r).max(*low));
             *h = Self::floor_from((c + r).min(*high));
         }
+    }
+    /// Whether every value of `row` lies in `[low_j, high_j]` (and is not NaN).
+    fn row_in_bounds(row: &[Self], low: &[f64], high: &[f64]) -> bool {
+        // Branch-free (vectorises); the caller locates a culprit only when there is one.
+        row.iter().zip(low).zip(high).fold(true, |ok, ((v, lo), hi)| {
+            let v = v.to_f64();
+            ok & (v >= *lo) & (v <= *hi)
+        })
     }
     /// All samples of one row: `block` holds `block.len() / centre.len()` samples.
     fn linf_block(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], block: &mut [Self]) {
@@ -68,6 +80,7 @@ fn for_each_sign(rng: &mut Bulk, d: usize, mut f: impl FnMut(usize, bool)) {
 impl ObsScalar for f64 {
     const UNIT: f64 = 1.0;
     const INTEGER: bool = false;
+    const ZERO: Self = 0.0;
     #[inline]
     fn to_f64(self) -> f64 {
         self
@@ -101,6 +114,7 @@ impl ObsScalar for f64 {
 impl ObsScalar for f32 {
     const UNIT: f64 = 1.0;
     const INTEGER: bool = false;
+    const ZERO: Self = 0.0;
     #[inline]
     fn to_f64(self) -> f64 {
         self as f64
@@ -189,6 +203,7 @@ impl ObsScalar for f32 {
 impl ObsScalar for u8 {
     const UNIT: f64 = 255.0;
     const INTEGER: bool = true;
+    const ZERO: Self = 0;
     #[inline]
     fn to_f64(self) -> f64 {
         self as f64
@@ -233,13 +248,25 @@ impl ObsScalar for u8 {
             combine_u8(centre, eps, lo, hi, &noise, sample);
         }
     }
-    fn row_bounds(centre: &[Self], radius: &[f64], low: &[f64], high: &[f64], lo: &mut [Self], hi: &mut [Self]) {
-        // Integer arithmetic with saturation (vectorises); the bounds of a uint8 Box are integers.
-        for (((((l, h), &c), r), low), high) in lo.iter_mut().zip(hi.iter_mut()).zip(centre).zip(radius).zip(low).zip(high) {
-            let r = r.max(0.0).min(255.0) as u8;
-            *l = c.saturating_sub(r).max(Self::ceil_from(*low));
-            *h = c.saturating_add(r).min(Self::floor_from(*high));
+    fn row_bounds(centre: &[Self], _radius: &[f64], radius_t: &[Self], low: &[f64], high: &[f64], unbounded: bool, lo: &mut [Self], hi: &mut [Self]) {
+        // Integer arithmetic with saturation (vectorises): the radius is whole steps, and the
+        // bounds of the usual image Box, [0, 255], need no clamp at all.
+        for (((l, h), &c), &r) in lo.iter_mut().zip(hi.iter_mut()).zip(centre).zip(radius_t) {
+            *l = c.saturating_sub(r);
+            *h = c.saturating_add(r);
         }
+        if !unbounded {
+            for (((l, h), low), high) in lo.iter_mut().zip(hi.iter_mut()).zip(low).zip(high) {
+                *l = (*l).max(Self::ceil_from(*low));
+                *h = (*h).min(Self::floor_from(*high));
+            }
+        }
+    }
+    fn row_in_bounds(row: &[Self], low: &[f64], high: &[f64]) -> bool {
+        if low.iter().all(|l| *l <= 0.0) && high.iter().all(|h| *h >= 255.0) {
+            return true; // every uint8 value lies in [0, 255]
+        }
+        row.iter().zip(low).zip(high).fold(true, |ok, ((v, lo), hi)| ok & (*v as f64 >= *lo) & (*v as f64 <= *hi))
     }
 }
 
@@ -376,13 +403,10 @@ impl NeighbourhoodSampler {
             ));
         }
         for (i, row) in obs.outer_iter().enumerate() {
-            // A branch-free pass first (vectorises); locate the culprit only when there is one.
-            let ok = row.iter().zip(&self.low).zip(&self.high).fold(true, |ok, ((v, lo), hi)| {
-                let v = v.to_f64();
-                ok & (v >= *lo) & (v <= *hi)
-            });
-            if ok {
-                continue;
+            if let Some(r) = row.as_slice() {
+                if T::row_in_bounds(r, &self.low, &self.high) {
+                    continue;
+                }
             }
             for (j, v) in row.iter().enumerate() {
                 let v = v.to_f64();
@@ -411,14 +435,16 @@ impl NeighbourhoodSampler {
         self.ensure_streams(n);
         let obs = obs.as_standard_layout();
         let src = obs.as_slice().unwrap_or(&[]);
-        let mut out = vec![T::ceil_from(0.0); n * k * d];
-        let job = RowJob { ball: &self.ball, mode: self.mode, include_centre: self.include_centre, k, d, low: &self.low, high: &self.high };
+        let mut out = vec![T::ZERO; n * k * d];
+        // The streams leave the sampler for the call, so the job can borrow the rest of it.
+        let mut all_streams = std::mem::take(&mut self.streams);
+        let job = RowJob::<T>::new(self);
         let threads = if n * k * d >= PARALLEL_THRESHOLD && n > 1 {
             std::thread::available_parallelism().map_or(1, |t| t.get()).min(n)
         } else {
             1
         };
-        let streams = &mut self.streams[..n];
+        let streams = &mut all_streams[..n];
         if threads <= 1 {
             job.rows(src, &mut out, streams);
         } else {
@@ -443,12 +469,13 @@ impl NeighbourhoodSampler {
                 drain();
             });
         }
+        self.streams = all_streams;
         Array3::from_shape_vec((n, k, d), out).map_err(|e| CoreError::invalid("obs", e.to_string()))
     }
 }
 
 /// The per-row work, shared by the serial and threaded paths.
-struct RowJob<'a> {
+struct RowJob<'a, T> {
     ball: &'a Ball,
     mode: Mode,
     include_centre: bool,
@@ -456,28 +483,55 @@ struct RowJob<'a> {
     d: usize,
     low: &'a [f64],
     high: &'a [f64],
+    /// L∞ radius per feature in raw units (whole steps for integer types).
+    radius: Vec<f64>,
+    /// The same radius in the observation's type.
+    eps_t: Vec<T>,
+    /// Whether the bounds span the whole range of the type (uint8 images in [0, 255]).
+    unbounded: bool,
 }
 
-impl RowJob<'_> {
-    fn rows<T: ObsScalar>(&self, src: &[T], out: &mut [T], streams: &mut [Stream]) {
-        let eps: Vec<f64> = (0..self.d).map(|j| self.ball.eps_at(j, T::UNIT)).collect();
+impl<'a, T: ObsScalar> RowJob<'a, T> {
+    /// The work of one call, with the per-feature radii computed once.
+    fn new(sampler: &'a NeighbourhoodSampler) -> Self {
+        let d = sampler.dim();
+        // Integer types move by whole steps: the usable radius is ⌊ε⌋ (ε ≥ 0, so truncation floors).
+        let radius: Vec<f64> = (0..d)
+            .map(|j| sampler.ball.eps_at(j, T::UNIT))
+            .map(|e| if T::INTEGER { (e.min(255.0) as u64) as f64 } else { e })
+            .collect();
+        let eps_t = radius.iter().map(|&e| T::floor_from(e)).collect();
+        let unbounded = T::INTEGER && sampler.low.iter().all(|l| *l <= 0.0) && sampler.high.iter().all(|h| *h >= 255.0);
+        RowJob {
+            ball: &sampler.ball,
+            mode: sampler.mode,
+            include_centre: sampler.include_centre,
+            k: sampler.k,
+            d,
+            low: &sampler.low,
+            high: &sampler.high,
+            radius,
+            eps_t,
+            unbounded,
+        }
+    }
+
+    fn rows(&self, src: &[T], out: &mut [T], streams: &mut [Stream]) {
         match self.ball.norm() {
-            Norm::Linf => self.linf_rows(src, out, streams, &eps),
+            Norm::Linf => self.linf_rows(src, out, streams),
             Norm::L2 => self.generic_rows(src, out, streams),
         }
     }
 
     /// L∞: per row, the ball ∩ bounds rounded inward once, then each sample is
     /// one draw and one clamp per feature.
-    fn linf_rows<T: ObsScalar>(&self, src: &[T], out: &mut [T], streams: &mut [Stream], eps: &[f64]) {
+    fn linf_rows(&self, src: &[T], out: &mut [T], streams: &mut [Stream]) {
         let d = self.d;
-        // Integer types move by whole steps: the usable radius is ⌊ε⌋.
-        let radius: Vec<f64> = eps.iter().map(|e| if T::INTEGER { e.floor() } else { *e }).collect();
-        let eps_t: Vec<T> = radius.iter().map(|&e| T::floor_from(e)).collect();
+        let (radius, eps_t) = (&self.radius, &self.eps_t);
         let mut lo = vec![T::ceil_from(0.0); d];
         let mut hi = lo.clone();
         for ((centre, block), rng) in src.chunks(d).zip(out.chunks_mut(self.k * d)).zip(streams.iter_mut()) {
-            T::row_bounds(centre, &radius, &self.low, &self.high, &mut lo, &mut hi);
+            T::row_bounds(centre, radius, eps_t, self.low, self.high, self.unbounded, &mut lo, &mut hi);
             let mut bulk = Bulk::from_stream(rng);
             let drawn = if self.include_centre {
                 let (first, rest) = block.split_at_mut(d);
@@ -486,12 +540,12 @@ impl RowJob<'_> {
             } else {
                 block
             };
-            T::linf_block(&mut bulk, self.mode, centre, &eps_t, &lo, &hi, drawn);
+            T::linf_block(&mut bulk, self.mode, centre, eps_t, &lo, &hi, drawn);
         }
     }
 
     /// Any norm: an offset drawn in f64, clipped to the bounds, rounded toward the centre.
-    fn generic_rows<T: ObsScalar>(&self, src: &[T], out: &mut [T], streams: &mut [Stream]) {
+    fn generic_rows(&self, src: &[T], out: &mut [T], streams: &mut [Stream]) {
         let mut offset = vec![0.0; self.d];
         for ((centre, block), rng) in src.chunks(self.d).zip(out.chunks_mut(self.k * self.d)).zip(streams.iter_mut()) {
             for (s, sample) in block.chunks_mut(self.d).enumerate() {
