@@ -14,7 +14,7 @@ import sys
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``rad``; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"demo": "rad_wrappers.demo", "bench": "rad_wrappers.bench.__main__"}
+    commands = {"demo": "rad_wrappers.demo", "bench": "rad_wrappers.bench.__main__", "eval": "rad_wrappers.evaluate"}
     parser = argparse.ArgumentParser(prog="rad", description="Regret-based defense for Gymnasium agents.")
     parser.add_argument("command", choices=sorted(commands), help="what to run; `rad COMMAND --help` for its options")
     if not argv or argv[0] in ("-h", "--help"):

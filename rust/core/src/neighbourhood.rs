@@ -70,7 +70,7 @@ fn symmetric_f32(bits: u32) -> f32 {
 #[inline]
 fn for_each_sign(rng: &mut Bulk, d: usize, mut f: impl FnMut(usize, bool)) {
     for start in (0..d).step_by(64) {
-        let bits = rng.next();
+        let bits = rng.next_u64();
         for b in 0..64.min(d - start) {
             f(start + b, (bits >> b) & 1 == 1);
         }
@@ -102,7 +102,7 @@ impl ObsScalar for f64 {
             Mode::Uniform => {
                 const SCALE: f64 = 1.0 / (1u64 << 52) as f64;
                 for ((((o, &c), &e), &l), &h) in out.iter_mut().zip(centre).zip(eps).zip(lo).zip(hi) {
-                    let u = ((rng.next() >> 11) as f64) * SCALE - 1.0;
+                    let u = ((rng.next_u64() >> 11) as f64) * SCALE - 1.0;
                     *o = (c + e * u).max(l).min(h);
                 }
             }
@@ -159,12 +159,12 @@ impl ObsScalar for f32 {
                 // (a zip the compiler vectorises).
                 let mut pairs = out.chunks_exact_mut(2);
                 for pair in &mut pairs {
-                    let w = rng.next();
+                    let w = rng.next_u64();
                     pair[0] = symmetric_f32(w as u32);
                     pair[1] = symmetric_f32((w >> 32) as u32);
                 }
                 if let [last] = pairs.into_remainder() {
-                    *last = symmetric_f32(rng.next() as u32);
+                    *last = symmetric_f32(rng.next_u64() as u32);
                 }
                 for ((((o, &c), &e), &l), &h) in out.iter_mut().zip(centre).zip(eps).zip(lo).zip(hi) {
                     *o = (c + e * *o).max(l).min(h);
@@ -185,12 +185,12 @@ impl ObsScalar for f32 {
         // combine per sample: fewer, longer loops than sample by sample.
         let mut pairs = block.chunks_exact_mut(2);
         for pair in &mut pairs {
-            let w = rng.next();
+            let w = rng.next_u64();
             pair[0] = symmetric_f32(w as u32);
             pair[1] = symmetric_f32((w >> 32) as u32);
         }
         if let [last] = pairs.into_remainder() {
-            *last = symmetric_f32(rng.next() as u32);
+            *last = symmetric_f32(rng.next_u64() as u32);
         }
         for sample in block.chunks_exact_mut(centre.len()) {
             for ((((o, &c), &e), &l), &h) in sample.iter_mut().zip(centre).zip(eps).zip(lo).zip(hi) {
@@ -216,13 +216,13 @@ impl ObsScalar for u8 {
     #[inline]
     fn ceil_from(x: f64) -> Self {
         // On [0, 255] a cast truncates, i.e. floors; no libm call.
-        let x = x.max(0.0).min(255.0);
+        let x = x.clamp(0.0, 255.0);
         let r = x as u8;
         r + u8::from((r as f64) < x)
     }
     #[inline]
     fn floor_from(x: f64) -> Self {
-        x.max(0.0).min(255.0) as u8
+        x.clamp(0.0, 255.0) as u8
     }
     fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]) {
         match mode {
@@ -275,7 +275,7 @@ impl ObsScalar for u8 {
 fn fill_u16(rng: &mut Bulk, out: &mut [u16]) {
     let mut quads = out.chunks_exact_mut(4);
     for q in &mut quads {
-        let w = rng.next();
+        let w = rng.next_u64();
         q[0] = w as u16;
         q[1] = (w >> 16) as u16;
         q[2] = (w >> 32) as u16;
@@ -283,7 +283,7 @@ fn fill_u16(rng: &mut Bulk, out: &mut [u16]) {
     }
     let rest = quads.into_remainder();
     if !rest.is_empty() {
-        let w = rng.next();
+        let w = rng.next_u64();
         for (i, o) in rest.iter_mut().enumerate() {
             *o = (w >> (16 * i)) as u16;
         }

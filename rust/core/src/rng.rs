@@ -87,7 +87,7 @@ impl Bulk {
 
     /// The next 64 random bits.
     #[inline(always)]
-    pub fn next(&mut self) -> u64 {
+    pub fn next_u64(&mut self) -> u64 {
         self.state = self.state.wrapping_add(0xA076_1D64_78BD_642F);
         let t = (self.state as u128).wrapping_mul((self.state ^ 0xE703_7ED1_A0B4_28DB) as u128);
         ((t >> 64) as u64) ^ (t as u64)
@@ -125,11 +125,11 @@ mod tests {
     fn bulk_is_deterministic_and_uniform() {
         let mut a = Bulk::from_stream(&mut stream(5, 0));
         let mut b = Bulk::from_stream(&mut stream(5, 0));
-        assert_eq!(a.next(), b.next());
+        assert_eq!(a.next_u64(), b.next_u64());
         // Each of the 64 bits is set about half the time.
         let mut ones = [0u32; 64];
         for _ in 0..100_000 {
-            let w = a.next();
+            let w = a.next_u64();
             for (bit, count) in ones.iter_mut().enumerate() {
                 *count += ((w >> bit) & 1) as u32;
             }

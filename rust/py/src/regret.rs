@@ -9,7 +9,8 @@ use rad_core::oracles::RewardModel;
 use rad_core::regret::CcerStep;
 use rad_core::{CoreError, ObsScalar};
 
-type Arrays<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+type Array<'py> = Bound<'py, PyArray1<f64>>;
+type Arrays<'py> = (Array<'py>, Array<'py>, Array<'py>);
 
 /// `(regret [N], neighbour_min [N])` from the observed reward `[N]` and the neighbours' rewards `[N, K]`.
 #[pyfunction]
@@ -17,7 +18,7 @@ pub fn ccer_regret<'py>(
     py: Python<'py>,
     reward: PyReadonlyArray1<'py, f64>,
     neighbour_rewards: PyReadonlyArray2<'py, f64>,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<(Array<'py>, Array<'py>)> {
     let (r, m) = guarded(|| rad_core::regret::ccer_regret(reward.as_array(), neighbour_rewards.as_array()))?;
     Ok((r.into_pyarray(py), m.into_pyarray(py)))
 }
