@@ -3,6 +3,8 @@
 Subcommands:
     rad demo    random-policy episodes under CCERReward with per-episode regret statistics
     rad bench   the benchmark tables of docs/benchmarks.md
+    rad eval    evaluate a trained agent under an attack (docs/eval.md)
+    rad train   train DQN, PPO, RAD-DRN, RAD-DRN-util or RAD-PPO from a recipe (docs/train.md)
 """
 
 from __future__ import annotations
@@ -14,7 +16,12 @@ import sys
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``rad``; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"demo": "rad_wrappers.demo", "bench": "rad_wrappers.bench.__main__", "eval": "rad_wrappers.evaluate"}
+    commands = {
+        "demo": "rad_wrappers.demo",
+        "bench": "rad_wrappers.bench.__main__",
+        "eval": "rad_wrappers.evaluate",
+        "train": "rad_wrappers.train",
+    }
     parser = argparse.ArgumentParser(prog="rad", description="Regret-based defense for Gymnasium agents.")
     parser.add_argument("command", choices=sorted(commands), help="what to run; `rad COMMAND --help` for its options")
     if not argv or argv[0] in ("-h", "--help"):

@@ -1,0 +1,34 @@
+# Atari (ALE/Pong-v5, ...): SB3's AtariWrapper (84x84 grey frames, frame skip 4, episodic
+# life), 4 stacked frames, the Nature CNN. Appendix C: RAD-DRN learning rate 5e-4 on the
+# same CNN; 1 000 episodes (~3 M frames) in the paper, which is far beyond a CPU.
+ccer: {eps: 3/255, k: 10, norm: linf}
+# No analytic reward here: the learned reward model (rad_wrappers.oracles.LearnedRewardModel)
+# scores the neighbours; it trains every `train_every` steps to keep the cost down.
+oracle: {train_every: 16, gradient_steps: 2, batch_size: 128}
+n_envs: 1
+frame_stack: 4
+dqn:
+  policy: CnnPolicy
+  kwargs: {learning_rate: 1.0e-4, buffer_size: 100000, learning_starts: 10000, batch_size: 32,
+           gamma: 0.99, train_freq: 4, gradient_steps: 1, target_update_interval: 1000,
+           exploration_fraction: 0.1, exploration_final_eps: 0.01, optimize_memory_usage: false}
+rad-drn:
+  policy: CnnPolicy
+  kwargs: {learning_rate: 5.0e-4, buffer_size: 100000, learning_starts: 10000, batch_size: 32,
+           gamma: 0.99, train_freq: 4, gradient_steps: 1, target_update_interval: 1000,
+           exploration_fraction: 0.1, exploration_final_eps: 0.01}
+rad-drn-util:
+  policy: CnnPolicy
+  n_episodes: 500
+  beta: 1.0
+  kwargs: {learning_rate: 5.0e-4, learning_starts: 1000}
+ppo:
+  policy: CnnPolicy
+  n_envs: 8
+  kwargs: {n_steps: 128, n_epochs: 4, batch_size: 256, learning_rate: 2.5e-4, clip_range: 0.1,
+           ent_coef: 0.01, vf_coef: 0.5}
+rad-ppo:
+  policy: CnnPolicy
+  n_envs: 8
+  kwargs: {n_steps: 128, n_epochs: 4, batch_size: 256, learning_rate: 2.5e-4, clip_range: 0.1,
+           ent_coef: 0.01, vf_coef: 0.5}

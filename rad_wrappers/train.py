@@ -1,0 +1,418 @@
+"""``rad train``: train DQN, PPO, RAD-DRN, RAD-DRN-util or RAD-PPO from a recipe, with resume.
+
+    rad train --algo rad-ppo --env Hopper-v5 --timesteps 200000 --seed 0 --out runs/hopper-radppo
+
+The recipe is ``agents/<family>.yaml`` (highway, mujoco, atari, classic: picked from the env id)
+or ``--recipe PATH``; ``--set key=value`` overrides an entry of the algorithm's section
+(``--set kwargs.learning_rate=1e-4``). The run directory holds:
+
+- ``config.json``: the resolved configuration (written first; ``--resume`` reuses it);
+- ``checkpoints/step_<N>.zip`` (+ ``replay_<N>.pkl`` for off-policy algorithms): written
+  atomically every ``--checkpoint-freq`` steps and on interruption; the last two are kept;
+- ``tb/``: tensorboard logs; ``final.zip``: the trained model; ``summary.json``.
+
+``--resume`` continues from the newest checkpoint to the same ``--timesteps`` total.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import re
+import sys
+import tempfile
+from dataclasses import asdict, dataclass, field
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+import yaml
+from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecTransposeImage
+
+from rad_wrappers.demo import parse_eps
+from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
+
+__all__ = ["TrainConfig", "train", "main", "recipe_family", "load_recipe", "make_env"]
+
+ALGOS = ("dqn", "ppo", "rad-drn", "rad-drn-util", "rad-ppo")
+AGENTS_DIR = pathlib.Path(__file__).resolve().parent.parent / "agents"
+_HIGHWAY = re.compile(r"^(highway|highway-fast|merge|roundabout|intersection|racetrack|exit|two-way|u-turn|lane-keeping|parking)-v\d+$")
+_MUJOCO = re.compile(r"^(Hopper|Walker2d|HalfCheetah|Ant|Humanoid|HumanoidStandup|Swimmer|Reacher|Pusher|InvertedPendulum|InvertedDoublePendulum)-v\d+$")
+
+
+def recipe_family(env_id: str) -> str:
+    """The recipe family of an env id: ``highway``, ``mujoco``, ``atari`` or ``classic``."""
+    if env_id.startswith("ALE/") or env_id.endswith("NoFrameskip-v4"):
+        return "atari"
+    if _HIGHWAY.match(env_id):
+        return "highway"
+    if _MUJOCO.match(env_id):
+        return "mujoco"
+    return "classic"
+
+
+def _coerce(text: str) -> Any:
+    """A ``--set`` value: a number (``1e-4`` and fractions like ``3/255`` too), else YAML (lists, booleans)."""
+    if re.fullmatch(r"\s*-?\d+(\.\d*)?\s*/\s*\d+(\.\d*)?\s*", text):
+        return parse_eps(text)
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return yaml.safe_load(text)
+
+
+def load_recipe(env_id: str, algo: str, path: str | None = None, overrides: list[str] | None = None) -> dict[str, Any]:
+    """The resolved recipe of ``algo`` for ``env_id``: family defaults, the algorithm's section, overrides."""
+    file = pathlib.Path(path) if path else AGENTS_DIR / f"{recipe_family(env_id)}.yaml"
+    if not file.is_file():
+        raise InvalidArgumentError(f"--recipe {file} does not exist: pass a YAML recipe (see agents/)", "recipe")
+    data = yaml.safe_load(file.read_text()) or {}
+    if algo not in data:
+        have = sorted(k for k in data if k in ALGOS)
+        raise InvalidArgumentError(
+            f"the recipe {file.name} has no section for --algo {algo} (it has {have}): "
+            f"{'continuous actions rule out the Q-learning algorithms; ' if 'mujoco' in file.name else ''}pick one of those or pass --recipe",
+            "algo",
+        )
+    section = dict(data[algo])
+    recipe = {
+        "ccer": dict(data.get("ccer", {"eps": 3 / 255, "k": 10, "norm": "linf"})),
+        "oracle": dict(data.get("oracle", {}) or {}),
+        "n_envs": int(section.pop("n_envs", data.get("n_envs", 1))),
+        "frame_stack": int(data.get("frame_stack", 0)),
+        "policy": section.pop("policy", "MlpPolicy"),
+        "kwargs": dict(section.pop("kwargs", {}) or {}),
+        **section,
+    }
+    if isinstance(recipe["ccer"].get("eps"), str):
+        recipe["ccer"]["eps"] = parse_eps(recipe["ccer"]["eps"])
+    for item in overrides or []:
+        if "=" not in item:
+            raise InvalidArgumentError(f"--set {item!r} is not key=value: write e.g. --set kwargs.learning_rate=1e-4", "set")
+        key, value = item.split("=", 1)
+        node = recipe
+        parts = key.strip().split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise InvalidArgumentError(f"--set {key}: {part} is not a section of the recipe", "set")
+        node[parts[-1]] = _coerce(value)
+    return recipe
+
+
+@dataclass
+class TrainConfig:
+    """Everything a run needs; written to ``config.json`` so ``--resume`` rebuilds the same run."""
+
+    algo: str
+    env: str
+    timesteps: int
+    seed: int
+    out: str
+    recipe: dict[str, Any] = field(default_factory=dict)
+    checkpoint_freq: int = 10_000
+    value_model: str | None = None
+    regret_model: str | None = None
+
+
+def _import_env_family(env_id: str) -> None:
+    family = recipe_family(env_id)
+    if family == "highway":
+        import highway_env  # noqa: F401  (registers the envs)
+    elif family == "atari":
+        import ale_py
+
+        gym.register_envs(ale_py)
+    if env_id.startswith("rad/"):
+        import rad_wrappers.envs  # noqa: F401
+
+
+def make_env(cfg: TrainConfig, rank: int = 0) -> Callable[[], gym.Env[Any, Any]]:
+    """A thunk building member ``rank``: the env, Monitor (so logged returns are the task's), the CCER wrapper."""
+
+    def thunk() -> gym.Env[Any, Any]:
+        _import_env_family(cfg.env)
+        env = gym.make(cfg.env)
+        if recipe_family(cfg.env) == "atari":
+            from stable_baselines3.common.atari_wrappers import AtariWrapper
+
+            env = AtariWrapper(env)
+        env = Monitor(env)
+        seed = cfg.seed * 1000 + rank
+        ccer = cfg.recipe["ccer"]
+        oracle: Any = "auto"
+        if cfg.algo in ("rad-drn", "rad-ppo", "rad-drn-util"):
+            from rad_wrappers.oracles import for_env
+
+            oracle = for_env(env, **{"seed": seed, **cfg.recipe.get("oracle", {})})
+        if cfg.algo == "rad-drn":
+            from rad_wrappers.sb3 import RadDRN
+
+            env = RadDRN.wrap(env, oracle, ccer["eps"], k=int(ccer["k"]), norm=ccer.get("norm", "linf"), seed=seed)
+        elif cfg.algo == "rad-ppo":
+            from rad_wrappers.sb3 import RadPPO
+
+            env = RadPPO.wrap(env, oracle, ccer["eps"], k=int(ccer["k"]), norm=ccer.get("norm", "linf"), seed=seed)
+        elif cfg.algo == "rad-drn-util":
+            from rad_wrappers.sb3 import RadDRNUtility
+
+            beta = float(cfg.recipe.get("beta", 1.0))
+            env = RadDRNUtility.wrap(env, oracle, ccer["eps"], k=int(ccer["k"]), beta=beta, norm=ccer.get("norm", "linf"), seed=seed)
+        env.action_space.seed(seed)
+        return env
+
+    return thunk
+
+
+def _vec_env(cfg: TrainConfig) -> VecEnv:
+    n = int(cfg.recipe.get("n_envs", 1)) if cfg.algo in ("ppo", "rad-ppo") else 1
+    venv: VecEnv = DummyVecEnv([make_env(cfg, i) for i in range(n)])
+    venv.seed(cfg.seed)
+    if cfg.recipe.get("frame_stack"):
+        venv = VecFrameStack(venv, int(cfg.recipe["frame_stack"]))
+    if recipe_family(cfg.env) == "atari":
+        venv = VecTransposeImage(venv)
+    return venv
+
+
+def _algo_class(algo: str) -> type[BaseAlgorithm]:
+    if algo == "dqn":
+        return DQN
+    if algo == "ppo":
+        return PPO
+    from rad_wrappers.sb3 import RadDRN, RadPPO
+
+    return {"rad-drn": RadDRN, "rad-ppo": RadPPO}[algo]
+
+
+def _atomic(path: pathlib.Path, write: Callable[[str], None], suffix: str) -> None:
+    """``write(tmp)`` then rename over ``path``: a reader never sees half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        # mkstemp makes the file private; give it the usual permissions before it appears.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _write_json(path: pathlib.Path, data: Any) -> None:
+    def write(tmp: str) -> None:
+        with open(tmp, "w") as f:
+            json.dump(data, f, indent=2, default=str)
+
+    _atomic(path, write, ".json")
+
+
+class Checkpoints(BaseCallback):
+    """Atomic checkpoints (model + replay buffer) at the first rollout boundary past every multiple
+    of ``freq`` steps and at the end of training; the newest ``keep`` are kept.
+
+    At a rollout boundary every transition collected so far is in the replay buffer, so a
+    resumed run loses none of them.
+    """
+
+    def __init__(self, directory: pathlib.Path, freq: int, keep: int = 2) -> None:
+        super().__init__()
+        self.directory, self.freq, self.keep = directory, max(1, int(freq)), keep
+        self._last = 0
+
+    def _on_training_start(self) -> None:
+        self._last = self.model.num_timesteps
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self.num_timesteps // self.freq > self._last // self.freq:
+            self.save()
+
+    def _on_training_end(self) -> None:
+        if self.num_timesteps != self._last:
+            self.save()
+
+    def save(self) -> pathlib.Path:
+        """Writes a checkpoint at the current step; returns its path."""
+        n = self.num_timesteps
+        path = self.directory / f"step_{n}.zip"
+        _atomic(path, lambda tmp: self.model.save(tmp), ".zip")
+        if isinstance(self.model, OffPolicyAlgorithm):
+            _atomic(self.directory / f"replay_{n}.pkl", lambda tmp: self.model.save_replay_buffer(tmp), ".pkl")
+        self._last = n
+        for old in sorted(_checkpoints(self.directory))[: -self.keep]:
+            old[1].unlink(missing_ok=True)
+            (self.directory / f"replay_{old[0]}.pkl").unlink(missing_ok=True)
+        return path
+
+
+class Progress(BaseCallback):
+    """A tqdm progress bar over the run's total steps."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__()
+        self.total = total
+        self.bar: Any = None
+
+    def _on_training_start(self) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=self.total, initial=self.model.num_timesteps, unit="step", dynamic_ncols=True, file=sys.stderr)
+
+    def _on_step(self) -> bool:
+        self.bar.update(self.model.num_timesteps - self.bar.n)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.bar.close()
+
+
+def _checkpoints(directory: pathlib.Path) -> list[tuple[int, pathlib.Path]]:
+    found = []
+    for p in directory.glob("step_*.zip"):
+        m = re.fullmatch(r"step_(\d+)\.zip", p.name)
+        if m:
+            found.append((int(m.group(1)), p))
+    return sorted(found)
+
+
+def _build(cfg: TrainConfig, venv: VecEnv, tb: str) -> BaseAlgorithm:
+    cls = _algo_class(cfg.algo)
+    kwargs = dict(cfg.recipe.get("kwargs", {}))
+    return cls(cfg.recipe.get("policy", "MlpPolicy"), venv, seed=cfg.seed, tensorboard_log=tb, verbose=0, **kwargs)
+
+
+def _train_utility(cfg: TrainConfig, out: pathlib.Path) -> dict[str, Any]:
+    from rad_wrappers.sb3 import RadDRN, RadDRNUtility
+
+    if not cfg.value_model or not cfg.regret_model:
+        raise InvalidArgumentError(
+            "--algo rad-drn-util needs --value-model (a trained DQN) and --regret-model (a trained RAD-DRN): train them first with rad train",
+            "value-model",
+        )
+    for opt, p in (("value-model", cfg.value_model), ("regret-model", cfg.regret_model)):
+        if not os.path.isfile(p):
+            raise InvalidArgumentError(f"--{opt} {p} does not exist: pass the final.zip of an earlier rad train run", opt)
+    value = DQN.load(cfg.value_model, device="cpu")
+    regret = RadDRN.load(cfg.regret_model, device="cpu", custom_objects={"require_regret_env": False})
+    env = make_env(cfg)()
+    util = RadDRNUtility(value, regret, env, policy=cfg.recipe.get("policy", "MlpPolicy"), n_episodes=int(cfg.recipe.get("n_episodes", 500)),
+                         seed=cfg.seed, policy_kwargs=cfg.recipe.get("kwargs", {}).get("policy_kwargs"),
+                         **{k: v for k, v in cfg.recipe.get("kwargs", {}).items() if k != "policy_kwargs"})  # fmt: skip
+    util.learn(n_episodes=int(cfg.recipe.get("n_episodes", 500)))
+    _atomic(out / "final.zip", lambda tmp: util.save(tmp), ".zip")
+    return {"episodes": int(cfg.recipe.get("n_episodes", 500))}
+
+
+def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict[str, Any]:
+    """Runs (or resumes) a training run; returns the summary written to ``summary.json``."""
+    if cfg.algo not in ALGOS:
+        raise UnknownChoiceError(f"unknown --algo {cfg.algo!r}: choose one of {ALGOS}", "algo")
+    if cfg.timesteps < 1:
+        raise InvalidArgumentError(f"--timesteps must be >= 1, got {cfg.timesteps}", "timesteps")
+    out = pathlib.Path(cfg.out)
+    ckpt_dir = out / "checkpoints"
+    if resume and (out / "config.json").is_file():
+        saved = json.loads((out / "config.json").read_text())
+        saved.update({"timesteps": cfg.timesteps, "out": cfg.out})
+        cfg = TrainConfig(**saved)
+    elif (out / "config.json").is_file() and not resume:
+        raise InvalidArgumentError(f"--out {out} holds a run already: pass --resume to continue it, or another --out", "out")
+    _write_json(out / "config.json", asdict(cfg))
+    if cfg.algo == "rad-drn-util":
+        summary = {"algo": cfg.algo, "env": cfg.env, **_train_utility(cfg, out)}
+        _write_json(out / "summary.json", summary)
+        return summary
+    venv = _vec_env(cfg)
+    tb = str(out / "tb")
+    found = _checkpoints(ckpt_dir) if resume else []
+    if found:
+        step, path = found[-1]
+        model = _algo_class(cfg.algo).load(path, env=venv, device="cpu", tensorboard_log=tb)
+        replay = ckpt_dir / f"replay_{step}.pkl"
+        if isinstance(model, OffPolicyAlgorithm) and replay.is_file():
+            model.load_replay_buffer(replay)
+    else:
+        model = _build(cfg, venv, tb)
+    checkpoints = Checkpoints(ckpt_dir, cfg.checkpoint_freq)
+    callbacks: list[BaseCallback] = [checkpoints]
+    if progress:
+        callbacks.append(Progress(cfg.timesteps))
+    remaining = cfg.timesteps - model.num_timesteps
+    try:
+        if remaining > 0:
+            model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=not found, tb_log_name=cfg.algo)
+    except KeyboardInterrupt:
+        checkpoints.save()
+        raise
+    _atomic(out / "final.zip", lambda tmp: model.save(tmp), ".zip")
+    returns = [ep["r"] for ep in model.ep_info_buffer] if model.ep_info_buffer else []
+    summary = {
+        "algo": cfg.algo,
+        "env": cfg.env,
+        "timesteps": int(model.num_timesteps),
+        "recent_episodes": len(returns),
+        "recent_return_mean": float(np.mean(returns)) if returns else None,
+        "recent_return_std": float(np.std(returns)) if returns else None,
+    }
+    _write_json(out / "summary.json", summary)
+    venv.close()
+    return summary
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="rad train", description=__doc__.split("\n\n")[0])
+    p.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
+    p.add_argument("--env", required=True, help="a gymnasium env id (highway-env, MuJoCo, ALE/..., classic control, rad/...)")
+    p.add_argument("--timesteps", type=int, required=True, help="total env steps (episodes for rad-drn-util come from the recipe)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the model, the envs and the neighbourhoods")
+    p.add_argument("--out", required=True, help="run directory (config, checkpoints, tensorboard logs, final model)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its newest checkpoint")
+    p.add_argument("--recipe", help="a YAML recipe instead of agents/<family>.yaml")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a recipe entry, e.g. kwargs.learning_rate=1e-4")
+    p.add_argument("--checkpoint-freq", type=int, default=10_000, help="steps between checkpoints")
+    p.add_argument("--value-model", help="rad-drn-util: the trained DQN (final.zip)")
+    p.add_argument("--regret-model", help="rad-drn-util: the trained RAD-DRN (final.zip)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of ``rad train``."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.checkpoint_freq < 1:
+            raise InvalidArgumentError(f"--checkpoint-freq must be >= 1, got {args.checkpoint_freq}", "checkpoint-freq")
+        recipe = load_recipe(args.env, args.algo, args.recipe, args.set)
+        cfg = TrainConfig(args.algo, args.env, args.timesteps, args.seed, args.out, recipe, args.checkpoint_freq, args.value_model, args.regret_model)
+        summary = train(cfg, resume=args.resume, progress=not args.no_progress)
+    except (InvalidArgumentError, UnknownChoiceError) as e:
+        parser.error(str(e))
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: a checkpoint is in {args.out}/checkpoints; continue with the same command and --resume", file=sys.stderr)
+        raise SystemExit(130) from None
+    except gym.error.Error as e:
+        parser.error(f"--env {args.env}: {e}")
+    print(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    main()

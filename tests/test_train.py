@@ -1,0 +1,111 @@
+"""`rad train`: recipes, checkpoints written atomically, resume after interruption, bad input."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+import pytest
+import torch
+
+from rad_wrappers import cli
+from rad_wrappers.error import InvalidArgumentError
+from rad_wrappers.train import Checkpoints, TrainConfig, load_recipe, recipe_family, train
+
+torch.set_num_threads(1)
+
+
+@pytest.mark.parametrize(
+    ("env_id", "family"),
+    [("highway-fast-v0", "highway"), ("merge-v0", "highway"), ("Hopper-v5", "mujoco"), ("ALE/Pong-v5", "atari"), ("CartPole-v1", "classic")],
+)
+def test_recipe_family(env_id: str, family: str) -> None:
+    assert recipe_family(env_id) == family
+
+
+def test_recipes_follow_the_paper_and_take_overrides() -> None:
+    drn = load_recipe("highway-fast-v0", "rad-drn")
+    assert drn["kwargs"]["learning_rate"] == 5e-4 and drn["kwargs"]["policy_kwargs"]["net_arch"] == [64]
+    assert drn["ccer"]["eps"] == pytest.approx(3 / 255) and drn["ccer"]["k"] == 10
+    ppo = load_recipe("Hopper-v5", "rad-ppo", overrides=["kwargs.learning_rate=1e-4", "ccer.eps=5/255", "kwargs.n_steps=64"])
+    assert ppo["kwargs"]["policy_kwargs"]["net_arch"] == [256, 256]
+    assert ppo["kwargs"]["learning_rate"] == 1e-4 and ppo["kwargs"]["n_steps"] == 64 and ppo["ccer"]["eps"] == pytest.approx(5 / 255)
+    with pytest.raises(InvalidArgumentError, match="continuous actions") as info:
+        load_recipe("Hopper-v5", "rad-drn")
+    assert info.value.arg == "algo"
+    with pytest.raises(InvalidArgumentError, match="key=value"):
+        load_recipe("CartPole-v1", "ppo", overrides=["kwargs.learning_rate"])
+
+
+def _cfg(tmp: pathlib.Path, algo: str, env: str, steps: int, **recipe_set: str) -> TrainConfig:
+    overrides = [f"{k}={v}" for k, v in recipe_set.items()]
+    return TrainConfig(algo, env, steps, 0, str(tmp), load_recipe(env, algo, overrides=overrides), checkpoint_freq=256)
+
+
+def test_ppo_run_writes_checkpoints_and_resumes(tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "ppo"
+    summary = train(_cfg(out, "ppo", "CartPole-v1", 512, **{"n_envs": "1", "kwargs.n_steps": "128", "kwargs.batch_size": "64"}), progress=False)
+    assert summary["timesteps"] == 512
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["step_256.zip", "step_512.zip"]
+    assert not [p for p in out.rglob(".*") if p.is_file()]  # no temporary file left behind
+    assert json.loads((out / "config.json").read_text())["algo"] == "ppo"
+    # An interrupted run: the final model is gone, the last checkpoint stays; resume to a larger total.
+    (out / "final.zip").unlink()
+    (out / "checkpoints" / "step_512.zip").unlink()
+    resumed = train(_cfg(out, "ppo", "CartPole-v1", 768), resume=True, progress=False)
+    assert resumed["timesteps"] == 768
+    assert (out / "final.zip").is_file()
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["step_512.zip", "step_768.zip"]
+    assert any((out / "tb").rglob("events.out.tfevents.*"))
+    with pytest.raises(InvalidArgumentError, match="--resume"):
+        train(_cfg(out, "ppo", "CartPole-v1", 768), progress=False)
+
+
+def test_dqn_resume_restores_the_replay_buffer(tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "dqn"
+    train(_cfg(out, "dqn", "CartPole-v1", 300, **{"kwargs.learning_starts": "50"}), progress=False)
+    assert (out / "checkpoints" / "replay_256.pkl").is_file()
+    (out / "checkpoints" / "step_300.zip").unlink()
+    (out / "checkpoints" / "replay_300.pkl").unlink()
+    from stable_baselines3 import DQN
+
+    before = DQN.load(out / "checkpoints" / "step_256.zip")
+    before.load_replay_buffer(out / "checkpoints" / "replay_256.pkl")
+    assert before.replay_buffer.size() == 256
+    summary = train(_cfg(out, "dqn", "CartPole-v1", 400), resume=True, progress=False)
+    assert summary["timesteps"] == 400
+
+
+def test_rad_ppo_on_hopper_and_rad_drn_on_the_ground_truth_env(tmp_path: pathlib.Path) -> None:
+    hopper = train(_cfg(tmp_path / "hop", "rad-ppo", "Hopper-v5", 256, **{"kwargs.n_steps": "128", "kwargs.batch_size": "64"}), progress=False)
+    assert hopper["timesteps"] == 256
+    from rad_wrappers.sb3 import RadDRN, RadPPO
+
+    model = RadPPO.load(tmp_path / "hop" / "final.zip")
+    assert model.num_timesteps == 256
+    drn = train(_cfg(tmp_path / "drn", "rad-drn", "rad/RiskyPath-v0", 300, **{"kwargs.learning_starts": "50"}), progress=False)
+    assert drn["timesteps"] == 300
+    assert RadDRN.load(tmp_path / "drn" / "final.zip", custom_objects={"require_regret_env": False}).num_timesteps == 300
+
+
+def test_cli_errors_name_the_option(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for argv, word in [
+        (["train", "--algo", "sarsa", "--env", "CartPole-v1", "--timesteps", "10", "--out", str(tmp_path / "a")], "--algo"),
+        (["train", "--algo", "rad-drn", "--env", "Hopper-v5", "--timesteps", "10", "--out", str(tmp_path / "b")], "--algo"),
+        (["train", "--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "0", "--out", str(tmp_path / "c")], "--timesteps"),
+        (["train", "--algo", "rad-drn-util", "--env", "CartPole-v1", "--timesteps", "10", "--out", str(tmp_path / "d")], "--value-model"),
+        (["train", "--algo", "ppo", "--env", "NoSuchEnv-v0", "--timesteps", "10", "--out", str(tmp_path / "e")], "--env"),
+    ]:
+        with pytest.raises(SystemExit) as info:
+            cli.main(argv)
+        assert info.value.code == 2
+        assert word in capsys.readouterr().err
+
+
+def test_checkpoints_keep_the_newest_two(tmp_path: pathlib.Path) -> None:
+    from stable_baselines3 import PPO
+
+    model = PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=32, seed=0)
+    cb = Checkpoints(tmp_path, freq=64)
+    model.learn(256, callback=cb)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["step_192.zip", "step_256.zip"]  # one per 64-step rollout
