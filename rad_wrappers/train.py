@@ -22,7 +22,6 @@ import os
 import pathlib
 import re
 import sys
-import tempfile
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
@@ -36,6 +35,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecTransposeImage
 
+from rad_wrappers._io import atomic_write, atomic_write_json
 from rad_wrappers.demo import parse_eps
 from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
 
@@ -196,32 +196,6 @@ def _algo_class(algo: str) -> type[BaseAlgorithm]:
     return {"rad-drn": RadDRN, "rad-ppo": RadPPO}[algo]
 
 
-def _atomic(path: pathlib.Path, write: Callable[[str], None], suffix: str) -> None:
-    """``write(tmp)`` then rename over ``path``: a reader never sees half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        # mkstemp makes the file private; give it the usual permissions before it appears.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _write_json(path: pathlib.Path, data: Any) -> None:
-    def write(tmp: str) -> None:
-        with open(tmp, "w") as f:
-            json.dump(data, f, indent=2, default=str)
-
-    _atomic(path, write, ".json")
-
-
 class Checkpoints(BaseCallback):
     """Atomic checkpoints (model + replay buffer) at the first rollout boundary past every multiple
     of ``freq`` steps and at the end of training; the newest ``keep`` are kept.
@@ -253,9 +227,9 @@ class Checkpoints(BaseCallback):
         """Writes a checkpoint at the current step; returns its path."""
         n = self.num_timesteps
         path = self.directory / f"step_{n}.zip"
-        _atomic(path, lambda tmp: self.model.save(tmp), ".zip")
+        atomic_write(path, lambda tmp: self.model.save(tmp), ".zip")
         if isinstance(self.model, OffPolicyAlgorithm):
-            _atomic(self.directory / f"replay_{n}.pkl", lambda tmp: self.model.save_replay_buffer(tmp), ".pkl")
+            atomic_write(self.directory / f"replay_{n}.pkl", lambda tmp: self.model.save_replay_buffer(tmp), ".pkl")
         self._last = n
         for old in sorted(_checkpoints(self.directory))[: -self.keep]:
             old[1].unlink(missing_ok=True)
@@ -317,7 +291,7 @@ def _train_utility(cfg: TrainConfig, out: pathlib.Path) -> dict[str, Any]:
                          seed=cfg.seed, policy_kwargs=cfg.recipe.get("kwargs", {}).get("policy_kwargs"),
                          **{k: v for k, v in cfg.recipe.get("kwargs", {}).items() if k != "policy_kwargs"})  # fmt: skip
     util.learn(n_episodes=int(cfg.recipe.get("n_episodes", 500)))
-    _atomic(out / "final.zip", lambda tmp: util.save(tmp), ".zip")
+    atomic_write(out / "final.zip", lambda tmp: util.save(tmp), ".zip")
     return {"episodes": int(cfg.recipe.get("n_episodes", 500))}
 
 
@@ -335,10 +309,10 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         cfg = TrainConfig(**saved)
     elif (out / "config.json").is_file() and not resume:
         raise InvalidArgumentError(f"--out {out} holds a run already: pass --resume to continue it, or another --out", "out")
-    _write_json(out / "config.json", asdict(cfg))
+    atomic_write_json(out / "config.json", asdict(cfg))
     if cfg.algo == "rad-drn-util":
         summary = {"algo": cfg.algo, "env": cfg.env, **_train_utility(cfg, out)}
-        _write_json(out / "summary.json", summary)
+        atomic_write_json(out / "summary.json", summary)
         return summary
     venv = _vec_env(cfg)
     tb = str(out / "tb")
@@ -362,7 +336,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     except KeyboardInterrupt:
         checkpoints.save()
         raise
-    _atomic(out / "final.zip", lambda tmp: model.save(tmp), ".zip")
+    atomic_write(out / "final.zip", lambda tmp: model.save(tmp), ".zip")
     returns = [ep["r"] for ep in model.ep_info_buffer] if model.ep_info_buffer else []
     summary = {
         "algo": cfg.algo,
@@ -372,7 +346,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         "recent_return_mean": float(np.mean(returns)) if returns else None,
         "recent_return_std": float(np.std(returns)) if returns else None,
     }
-    _write_json(out / "summary.json", summary)
+    atomic_write_json(out / "summary.json", summary)
     venv.close()
     return summary
 

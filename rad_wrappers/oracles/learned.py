@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 import numbers
 import os
-import tempfile
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -21,6 +20,7 @@ import torch
 from gymnasium import spaces
 from torch import nn
 
+from rad_wrappers._io import atomic_write
 from rad_wrappers.error import DtypeError, InvalidArgumentError, ShapeError, SpaceNotSupportedError
 from rad_wrappers.neighbourhood import resolve_seed
 from rad_wrappers.oracles.base import RewardOracle
@@ -652,19 +652,8 @@ class LearnedRewardModel(RewardOracle):
 
     def save(self, path: str | os.PathLike[str], include_buffer: bool = False) -> None:
         """Write :meth:`state_dict` to ``path`` atomically (a temporary file in the same folder, then a rename)."""
-        path = os.fspath(path)
-        folder = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".pt", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                torch.save(self.state_dict(include_buffer), f)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        state = self.state_dict(include_buffer)
+        atomic_write(path, lambda tmp: torch.save(state, tmp), ".pt")
 
     def load(self, path: str | os.PathLike[str]) -> "LearnedRewardModel":
         """Read a file written by :meth:`save` into this model (built for the same spaces); returns ``self``."""

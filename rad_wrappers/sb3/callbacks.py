@@ -14,7 +14,6 @@ import json
 import math
 import numbers
 import os
-import tempfile
 from typing import Any, Callable, Mapping, Sequence
 
 import gymnasium as gym
@@ -22,6 +21,7 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
+from rad_wrappers._io import atomic_write
 from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
 
 __all__ = ["CCERCallback", "RobustEvalCallback"]
@@ -134,23 +134,6 @@ class CCERCallback(BaseCallback):
 
 
 EnvFactory = Callable[..., gym.Env]
-
-
-def _atomic_write(path: str, write: Callable[[str], None], suffix: str) -> None:
-    """``write(tmp)`` to a temporary file beside ``path``, then ``os.replace`` it over ``path``."""
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=suffix, dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 class RobustEvalCallback(BaseCallback):
@@ -294,11 +277,11 @@ class RobustEvalCallback(BaseCallback):
     def _save_best(self, scores: dict[str, float], score: float) -> None:
         assert self.best_model_save_path is not None
         folder = self.best_model_save_path
-        _atomic_write(os.path.join(folder, "best_model.zip"), lambda tmp: self.model.save(tmp), ".zip")
+        atomic_write(os.path.join(folder, "best_model.zip"), lambda tmp: self.model.save(tmp), ".zip")
         record = {"timesteps": int(self.num_timesteps), "score": score, "scores": scores, "criterion": str(self.criterion)}
 
         def write_json(tmp: str) -> None:
             with open(tmp, "w") as f:
                 json.dump(record, f, indent=2)
 
-        _atomic_write(os.path.join(folder, "best_scores.json"), write_json, ".json")
+        atomic_write(os.path.join(folder, "best_scores.json"), write_json, ".json")

@@ -1,0 +1,77 @@
+"""The defenses against their vanilla baselines, unperturbed and under attack (docs/results.md).
+
+    python -m rad_wrappers.bench.defense_results --task highway --timesteps 5000 --episodes 10 --out runs/defense
+    python -m rad_wrappers.bench.defense_results --task hopper --timesteps 100000 --episodes 5 --out runs/defense
+
+``highway``: DQN against RAD-DRN on highway-fast-v0 (attacks every t_adv = 2 steps, the paper's
+protocol). ``hopper``: PPO against RAD-PPO on Hopper-v5 (every step). Each model is trained with
+``rad train``'s recipes (resumable: a finished run in ``--out`` is reused), then evaluated with
+``rad eval``'s protocol (seeded episodes, the attack interval shifted by one between episodes).
+Prints a markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+from typing import Any
+
+from rad_wrappers.evaluate import evaluate, load_model
+from rad_wrappers.train import TrainConfig, load_recipe, train
+
+TASKS: dict[str, dict[str, Any]] = {
+    "highway": {"env": "highway-fast-v0", "algos": ("dqn", "rad-drn"), "t_adv": 2,
+                "attacks": ("none", "random", "fgsm", "pgd", "mad"), "eps": (0.05, 0.1)},
+    "hopper": {"env": "Hopper-v5", "algos": ("ppo", "rad-ppo"), "t_adv": 1,
+               "attacks": ("none", "random", "pgd", "mad"), "eps": (0.025, 0.075)},
+}  # fmt: skip
+
+
+def _trained(task: dict[str, Any], algo: str, timesteps: int, seed: int, out: pathlib.Path) -> pathlib.Path:
+    run = out / f"{task['env']}-{algo}-{timesteps}-s{seed}"
+    final = run / "final.zip"
+    if not final.is_file():
+        cfg = TrainConfig(algo, task["env"], timesteps, seed, str(run), load_recipe(task["env"], algo), checkpoint_freq=max(1000, timesteps // 10))
+        train(cfg, resume=(run / "config.json").is_file(), progress=False)
+    return final
+
+
+def run(task_name: str, timesteps: int, episodes: int, seed: int, out: str) -> list[dict[str, Any]]:
+    """Trains (or reuses) both models of the task and evaluates them; one row per evaluation."""
+    task = TASKS[task_name]
+    rows = []
+    for algo in task["algos"]:
+        path = _trained(task, algo, timesteps, seed, pathlib.Path(out))
+        model = load_model(str(path), algo)
+        for attack in task["attacks"]:
+            for eps in task["eps"] if attack != "none" else (0.0,):
+                res = evaluate(model, task["env"], attack=attack, eps=eps, episodes=episodes, seed=1000 + seed, t_adv=task["t_adv"], algo=algo)
+                s = res.summary
+                rows.append({"algo": algo, "attack": attack, "eps": eps, **s})
+                print(f"{algo:8s} {attack:7s} eps={eps:.4f}  return {s['return_mean']:8.2f} ± {s['return_std']:7.2f}", flush=True)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Prints the table of one task."""
+    p = argparse.ArgumentParser(prog="python -m rad_wrappers.bench.defense_results", description=__doc__.splitlines()[0])
+    p.add_argument("--task", choices=sorted(TASKS), required=True)
+    p.add_argument("--timesteps", type=int, required=True, help="training steps per model")
+    p.add_argument("--episodes", type=int, default=10, help="evaluation episodes per attack")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="runs/defense", help="where the trained models are kept")
+    args = p.parse_args(argv)
+    rows = run(args.task, args.timesteps, args.episodes, args.seed, args.out)
+    task = TASKS[args.task]
+    print(f"\n{task['env']}, {args.timesteps} training steps per model (seed {args.seed}), {args.episodes} episodes per row, "
+          f"attacks every {task['t_adv']} step(s), L∞\n")  # fmt: skip
+    print("| model | attack | eps | return (mean ± std) | attacked steps | success rate |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        rate = "—" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f} %"
+        eps = "—" if r["attack"] == "none" else f"{r['eps']:g}"
+        print(f"| {r['algo']} | {r['attack']} | {eps} | {r['return_mean']:.2f} ± {r['return_std']:.2f} | {r['attacks']} | {rate} |")
+
+
+if __name__ == "__main__":
+    main()
