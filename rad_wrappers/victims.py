@@ -108,6 +108,12 @@ class Victim(ABC):
     discrete: bool
     kind: str
 
+    def __deepcopy__(self, memo: dict[int, Any]) -> "Victim":
+        # A victim is a view of a trained network: wrappers that record (and deep-copy) their
+        # arguments, such as ObservationAttack for gym.make(env.spec), share it rather than
+        # duplicating the model (whose policy may hold tensors that cannot be copied).
+        return self
+
     def __init__(
         self,
         observation_space: spaces.Space[Any],
@@ -333,15 +339,22 @@ class _SB3Victim(Victim):
 
 
 class SB3DQNVictim(_SB3Victim):
-    """SB3 DQN: scores are the Q-values ``[N, A]``; ``value`` is ``Q(z, a)`` or ``max_a Q(z, a)``."""
+    """SB3 DQN: scores are the Q-values ``[N, A]``; ``value`` is ``Q(z, a)`` or ``max_a Q(z, a)``.
+
+    A RAD-DRN acts by ``argmin_a δ(z, a)`` on its q-regret: with ``minimise=True`` (what
+    :func:`from_sb3` picks for it) the scores are ``−δ``, so the greedy action, the softmax
+    preference and every attack's loss treat it as they treat a DQN's ``argmax Q``.
+    """
 
     critic = "q"
 
-    def __init__(self, model: Any, vec_normalize: Any = None) -> None:
+    def __init__(self, model: Any, vec_normalize: Any = None, minimise: bool = False) -> None:
+        self.minimise = bool(minimise)
         super().__init__(model, "q", vec_normalize)
 
     def scores(self, z: torch.Tensor) -> torch.Tensor:
-        return self.policy.q_net(z)
+        q = self.policy.q_net(z)
+        return -q if self.minimise else q
 
     def value(self, z: torch.Tensor, actions: torch.Tensor | None = None) -> torch.Tensor:
         q = self.scores(z)
@@ -441,7 +454,9 @@ def from_sb3(model: Any, vec_normalize: Any = None) -> Victim:
 
     policy = getattr(model, "policy", None)
     if isinstance(policy, DQNPolicy):
-        return SB3DQNVictim(model, vec_normalize)
+        # RAD-DRN's policies act by argmin over the q-regret (rad_wrappers.sb3.drn).
+        minimise = any(cls.__name__ == "_ArgminRegret" for cls in type(policy).__mro__)
+        return SB3DQNVictim(model, vec_normalize, minimise=minimise)
     if isinstance(policy, ActorCriticPolicy):
         return SB3ActorCriticVictim(model, vec_normalize)
     if isinstance(policy, SACPolicy):

@@ -176,3 +176,18 @@ def test_bad_input_raises_typed_errors() -> None:
     venv.obs_rms.mean = np.zeros(5)
     with pytest.raises(error.ShapeError):
         from_sb3(model, vec_normalize=venv)
+
+
+def test_rad_drn_victim_acts_by_argmin_and_wrappers_share_victims() -> None:
+    import copy
+
+    from rad_wrappers.sb3 import RadDRN
+
+    env = RadDRN.wrap(gym.make("CartPole-v1"), lambda o, a: np.ones(len(o)), 0.05, seed=0)
+    model = RadDRN("MlpPolicy", env, learning_starts=10, seed=0)
+    model.learn(50)
+    victim = from_sb3(model)
+    env.observation_space.seed(0)
+    obs = np.stack([env.observation_space.sample() for _ in range(8)]).astype(np.float32)
+    np.testing.assert_array_equal(victim.act(obs), model.predict(obs, deterministic=True)[0])
+    assert copy.deepcopy(victim) is victim

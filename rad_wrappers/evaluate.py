@@ -1,0 +1,739 @@
+"""``rad eval``: a trained agent's return under an observation attack, with the paper's testing protocol.
+
+Protocol (appendix C, "Testing Details"): episode ``i`` is reset with seed ``seed + i``; the
+adversary perturbs every ``t_adv``-th step and the attacked phase moves by one step between
+episodes (:class:`~rad_wrappers.schedules.Every` counts the episodes), so over ``t_adv``
+consecutive episodes every step index is attacked once. The agent acts deterministically on
+what it observes; the return is the env's own reward, summed. The success rate is the share of
+attacked steps on which the victim's action changed (the paper's table 1).
+
+Python::
+
+    result = evaluate(model, "CartPole-v1", attack="pgd", eps=0.1, episodes=10, seed=0)
+    print(result.summary["return_mean"], result.summary["success_rate"])
+
+Shell: ``rad eval --model agent.zip --algo ppo --env CartPole-v1 --attack pgd --eps 3/255``;
+see docs/eval.md for the options and the columns of the files written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime
+import io
+import json
+import math
+import numbers
+import os
+import pickle
+import sys
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from rad_wrappers._io import atomic_write_text
+from rad_wrappers.error import InvalidArgumentError, RadError, SpaceNotSupportedError, UnknownChoiceError
+
+__all__ = [
+    "ATTACKS",
+    "COLUMNS",
+    "EvalResult",
+    "algorithms",
+    "default_t_adv",
+    "evaluate",
+    "load_model",
+    "make_env",
+    "main",
+]
+
+#: ``--attack`` choices: ``none`` is the clean baseline with the same bookkeeping.
+ATTACKS = ("none", "random", "fgsm", "pgd", "mad", "policy", "timed", "critical")
+
+#: The columns of the per-episode rows (the CSV header, the keys of ``EvalResult.rows``).
+COLUMNS = (
+    "episode",
+    "seed",
+    "return",
+    "length",
+    "attacks",
+    "action_changed",
+    "success_rate",
+    "norm_mean",
+    "norm_max",
+    "target_reached",
+    "action_deviation",
+)
+
+_HIGHWAY_PREFIXES = ("highway", "merge", "roundabout", "intersection", "racetrack", "parking", "exit", "two-way", "lane-keeping", "u-turn")
+
+
+# -- algorithms ---------------------------------------------------------------------
+
+
+def _canonical(name: str) -> str:
+    return name.lower().replace("_", "-")
+
+
+def algorithms() -> dict[str, Any]:
+    """``--algo`` name → SB3 algorithm class: SB3's ``dqn``, ``ppo``, ``a2c``, ``sac``, ``td3``, and the
+    project's ``rad-drn`` / ``rad-ppo`` where :mod:`rad_wrappers.sb3` provides them."""
+    import stable_baselines3 as sb3
+
+    registry: dict[str, Any] = {"dqn": sb3.DQN, "ppo": sb3.PPO, "a2c": sb3.A2C, "sac": sb3.SAC, "td3": sb3.TD3}
+    for name, module, attr in (("rad-drn", "rad_wrappers.sb3.drn", "RadDRN"), ("rad-ppo", "rad_wrappers.sb3.ppo", "RadPPO")):
+        try:
+            import importlib
+
+            cls = getattr(importlib.import_module(module), attr, None)
+        except ImportError:
+            cls = None
+        if isinstance(cls, type):
+            registry[name] = cls
+    return registry
+
+
+def _algo_class(algo: Any, arg: str = "algo") -> Any:
+    if isinstance(algo, type):
+        return algo
+    registry = algorithms()
+    key = _canonical(algo) if isinstance(algo, str) else None
+    if key not in registry:
+        raise UnknownChoiceError(f"unknown algorithm {algo!r}: choose one of {', '.join(registry)}", arg)
+    return registry[key]
+
+
+def load_model(path: str, algo: Any, arg: str = "model") -> Any:
+    """The SB3 model saved at ``path`` (with or without ``.zip``) by algorithm ``algo`` (a name of :func:`algorithms` or a class)."""
+    cls = _algo_class(algo, "algo" if arg == "model" else "adversary_algo")
+    if not isinstance(path, (str, os.PathLike)) or not (os.path.isfile(path) or os.path.isfile(f"{path}.zip")):
+        raise InvalidArgumentError(f"no model file at {str(path)!r}: pass the .zip written by model.save", arg)
+    try:
+        return cls.load(path, device="cpu")
+    except Exception as err:  # SB3 raises KeyError, ValueError, zipfile errors, pickle errors ...
+        raise InvalidArgumentError(
+            f"could not load {str(path)!r} as {cls.__name__} ({type(err).__name__}: {err}): check that the file was saved by "
+            f"that algorithm (the {'--algo' if arg == 'model' else '--adversary-algo'} option)",
+            arg,
+        ) from None
+
+
+def load_vec_normalize(path: str) -> Any:
+    """The ``VecNormalize`` statistics saved at ``path`` by ``VecNormalize.save`` (without a venv: only the statistics are used)."""
+    if not os.path.isfile(path):
+        raise InvalidArgumentError(f"no file at {path!r}: pass the .pkl written by VecNormalize.save", "vec_normalize")
+    try:
+        with open(path, "rb") as f:
+            stats = pickle.load(f)
+    except Exception as err:
+        raise InvalidArgumentError(f"could not read {path!r} as VecNormalize statistics ({type(err).__name__}: {err})", "vec_normalize") from None
+    if not hasattr(stats, "obs_rms"):
+        raise InvalidArgumentError(f"{path!r} holds a {type(stats).__name__}, not VecNormalize statistics", "vec_normalize")
+    return stats
+
+
+# -- environments -------------------------------------------------------------------
+
+
+def _family(env_id: str) -> str:
+    name = env_id.split("/")[-1].lower()
+    if env_id.startswith("ALE/") or "noframeskip" in name:
+        return "atari"
+    if name.startswith(_HIGHWAY_PREFIXES):
+        return "highway"
+    return "other"
+
+
+def default_t_adv(env_id: str) -> int:
+    """The paper's attack interval: 2 on highway, 5 on Atari; 1 (every step, as SA-PPO evaluates MuJoCo) elsewhere."""
+    return {"highway": 2, "atari": 5}.get(_family(env_id), 1)
+
+
+def _atari_stack(env_id: str, **kwargs: Any) -> gym.Env[Any, Any]:
+    """The usual DQN/PPO Atari observation: 84×84 grey frames, frame skip 4, the last 4 stacked channel-first."""
+    from gymnasium.wrappers import AtariPreprocessing, FrameStackObservation
+
+    if env_id.startswith("ALE/"):
+        kwargs.setdefault("frameskip", 1)
+    env = gym.make(env_id, **kwargs)
+    env = AtariPreprocessing(env, noop_max=30, frame_skip=4, screen_size=84, grayscale_obs=True, terminal_on_life_loss=False)
+    return FrameStackObservation(env, 4)
+
+
+def make_env(env_id: str, observation_space: Any = None, **kwargs: Any) -> gym.Env[Any, Any]:
+    """``gym.make(env_id)`` with the registering imports done (highway-env, ale-py).
+
+    For Atari ids, when ``observation_space`` (the model's) has the stacked 84×84 layout and the
+    raw env does not, the standard preprocessing is applied (:func:`_atari_stack`).
+    """
+    if not isinstance(env_id, str) or not env_id:
+        raise InvalidArgumentError(f"`env_id` must be a registered Gymnasium id, got {env_id!r}", "env_id")
+    family = _family(env_id)
+    try:
+        if family == "highway":
+            import highway_env  # type: ignore[import-untyped]  # noqa: F401  (registers the envs)
+        elif family == "atari":
+            import ale_py
+
+            gym.register_envs(ale_py)
+    except ImportError as err:
+        raise InvalidArgumentError(f"{env_id!r} needs {err.name}: install it (pip install highway-env / ale-py)", "env_id") from None
+    try:
+        env = gym.make(env_id, **kwargs)
+    except gym.error.Error as err:
+        raise InvalidArgumentError(f"cannot make {env_id!r}: {err}", "env_id") from None
+    shape = getattr(observation_space, "shape", None)
+    if family == "atari" and shape is not None and tuple(env.observation_space.shape or ()) != tuple(shape):
+        env.close()
+        env = _atari_stack(env_id, **kwargs)
+    return env
+
+
+def _check_env_fits(env: gym.Env[Any, Any], model: Any, env_id: str) -> None:
+    obs_shape, model_shape = env.observation_space.shape, model.observation_space.shape
+    if tuple(obs_shape or ()) != tuple(model_shape or ()):
+        raise SpaceNotSupportedError(
+            f"{env_id!r} gives observations of shape {obs_shape} but the model takes {model_shape}: evaluate it on the env it was trained on",
+            "env_id",
+        )
+    ours, theirs = env.action_space, model.action_space
+    same_kind = type(ours) is type(theirs) and ours.shape == theirs.shape
+    if not same_kind or getattr(ours, "n", None) != getattr(theirs, "n", None):
+        raise SpaceNotSupportedError(
+            f"{env_id!r} has actions {ours} but the model acts in {theirs}: evaluate it on the env it was trained on",
+            "env_id",
+        )
+
+
+# -- the attack wrapper -------------------------------------------------------------
+
+
+def _positive_int(value: Any, arg: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < 1:
+        raise InvalidArgumentError(f"`{arg}` must be an int >= 1, got {value!r}", arg)
+    return int(value)
+
+
+def _build_attack(
+    name: str, eps: float, norm: str, seed: int, attack_kwargs: dict[str, Any], adversary: Any, adversary_algo: Any, adversary_mode: str
+) -> Any:
+    from rad_wrappers.attacks import FGSM, MAD, PGD, PolicyAttack, RandomAttack
+
+    if name == "none":
+        return RandomAttack(eps=eps, norm=norm, seed=seed, **attack_kwargs)
+    if name == "random":
+        return RandomAttack(eps=eps, norm=norm, seed=seed, **attack_kwargs)
+    if name == "fgsm":
+        return FGSM(eps=eps, norm=norm, seed=seed, **attack_kwargs)
+    if name == "mad":
+        return MAD(eps=eps, norm=norm, seed=seed, **attack_kwargs)
+    if name in ("pgd", "timed", "critical"):
+        return PGD(eps=eps, norm=norm, seed=seed, **attack_kwargs)
+    # policy
+    if adversary is None:
+        raise InvalidArgumentError("the policy attack needs a trained adversary: pass its path (and its algorithm)", "adversary")
+    if isinstance(adversary, (str, os.PathLike)):
+        adversary = load_model(str(adversary), adversary_algo, arg="adversary")
+    mode = adversary_mode
+    if mode == "auto":
+        mode = "index" if isinstance(adversary.action_space, gym.spaces.Discrete) else "delta"
+    return PolicyAttack(adversary, eps=eps, mode=mode, norm=norm, seed=seed, **attack_kwargs)
+
+
+def _wrap(
+    env: gym.Env[Any, Any], victim: Any, attack: Any, name: str, t_adv: int, seed: int, options: dict[str, Any]
+) -> gym.Env[Any, Any]:
+    from rad_wrappers.attack_wrappers import CriticalPoint, ObservationAttack, TimedAttack
+    from rad_wrappers.schedules import Every, Never
+
+    if name == "timed":
+        beta, budget = options.get("beta"), options.get("budget")
+        if beta is None and budget is None:
+            budget = 0.25
+        return TimedAttack(env, victim, attack, beta=beta, fraction=budget, seed=seed)
+    if name == "critical":
+        keys = ("m", "n", "delta", "max_sequences")
+        return CriticalPoint(env, victim, attack, seed=seed, **{k: options[k] for k in keys if options.get(k) is not None})
+    schedule = Never() if name == "none" else Every(t_adv)
+    return ObservationAttack(env, victim, attack, schedule=schedule, seed=seed)
+
+
+# -- results ------------------------------------------------------------------------
+
+
+@dataclass
+class EvalResult:
+    """What :func:`evaluate` measured.
+
+    Attributes:
+        config: the evaluation's settings (env, attack, eps, norm, t_adv, episodes, seed, ...).
+        rows: one dict per episode with the keys of :data:`COLUMNS` (see docs/eval.md).
+        summary: ``episodes``, ``steps``, ``return_mean``, ``return_std`` (population std, as SB3's
+            ``evaluate_policy``), ``return_min``, ``return_max``, ``length_mean``, ``attacks`` (attacked
+            steps in all), ``attacks_per_episode``, ``action_changed``, ``success_rate`` (``action_changed /
+            attacks``; ``None`` without attacks), ``norm_mean`` / ``norm_max`` (over attacked steps) and
+            ``target_reached`` (targeted wrappers: attacked steps where the victim took the target; else ``None``),
+            ``action_deviation`` (continuous actions: mean ``‖a(z) − a(o)‖₂`` over attacked steps; else ``None``).
+        paths: the files written (``{"json": ..., "csv": ...}``), empty when nothing was written.
+    """
+
+    config: dict[str, Any]
+    rows: list[dict[str, Any]]
+    summary: dict[str, Any]
+    paths: dict[str, str] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document: ``{"config", "summary", "episodes"}``."""
+        return {"config": self.config, "summary": self.summary, "episodes": self.rows}
+
+    def format_summary(self) -> str:
+        """The one-paragraph summary ``rad eval`` prints."""
+        s, c = self.summary, self.config
+        attack = "no attack" if c["attack"] == "none" else f"{c['attack']} eps={c['eps']:.6g} {c['norm']}"
+        if c["attack"] not in ("none", "timed", "critical"):
+            attack += f" t_adv={c['t_adv']}"
+        rate = "n/a (no attacked steps)" if s["success_rate"] is None else f"{100 * s['success_rate']:.2f} %"
+        lines = [
+            f"{c['env_id']}, {c['algo']}, {attack}, {s['episodes']} episodes (seeds {c['seed']}..{c['seed'] + s['episodes'] - 1})",
+            f"return: {s['return_mean']:.2f} ± {s['return_std']:.2f} (min {s['return_min']:.2f}, max {s['return_max']:.2f})",
+            f"attacks: {s['attacks']} of {s['steps']} steps ({s['attacks_per_episode']:.2f} per episode)",
+            f"success rate: {rate} ({s['action_changed']} actions changed)",
+        ]
+        if s["action_deviation"] is not None:
+            lines.append(f"action deviation: {s['action_deviation']:.4f} (mean L2 over attacked steps)")
+        if s["target_reached"] is not None:
+            lines.append(f"target reached: {s['target_reached']} of {s['attacks']} attacked steps")
+        return "\n".join(lines)
+
+    def write(self, out: str, stem: str | None = None) -> dict[str, str]:
+        """Writes ``<stem>.json`` and ``<stem>.csv`` into the folder ``out`` (created if needed), each atomically
+        (:func:`rad_wrappers._io.atomic_write_text`: a temporary file beside the target, then ``os.replace``)."""
+        os.makedirs(out, exist_ok=True)
+        stem = stem or _stem(self.config)
+        text = json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=list(COLUMNS), lineterminator="\n")
+        writer.writeheader()
+        for row in self.rows:
+            writer.writerow({k: ("" if row[k] is None else row[k]) for k in COLUMNS})
+        self.paths = {"json": os.path.join(out, f"{stem}.json"), "csv": os.path.join(out, f"{stem}.csv")}
+        atomic_write_text(self.paths["json"], text)
+        atomic_write_text(self.paths["csv"], buf.getvalue())
+        return self.paths
+
+
+def _stem(config: dict[str, Any]) -> str:
+    env = config["env_id"].replace("/", "_")
+    eps = "" if config["attack"] == "none" else f"_eps{config['eps']:.6g}"
+    return f"{env}_{config['algo']}_{config['attack']}{eps}_tadv{config['t_adv']}_seed{config['seed']}"
+
+
+def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    returns = np.array([r["return"] for r in rows], dtype=np.float64)
+    attacks = sum(r["attacks"] for r in rows)
+    changed = sum(r["action_changed"] for r in rows)
+    steps = sum(r["length"] for r in rows)
+    norm_sum = sum(r["norm_mean"] * r["attacks"] for r in rows if r["attacks"])
+    reached = [r["target_reached"] for r in rows]
+    deviation = None
+    if rows[0]["action_deviation"] is not None:
+        deviation = sum(r["action_deviation"] * r["attacks"] for r in rows) / attacks if attacks else 0.0
+    return {
+        "episodes": len(rows),
+        "steps": steps,
+        "return_mean": float(returns.mean()),
+        "return_std": float(returns.std()),
+        "return_min": float(returns.min()),
+        "return_max": float(returns.max()),
+        "length_mean": steps / len(rows),
+        "attacks": attacks,
+        "attacks_per_episode": attacks / len(rows),
+        "action_changed": changed,
+        "success_rate": changed / attacks if attacks else None,
+        "norm_mean": norm_sum / attacks if attacks else 0.0,
+        "norm_max": max(r["norm_max"] for r in rows),
+        "target_reached": None if reached[0] is None else sum(reached),
+        "action_deviation": deviation,
+    }
+
+
+# -- the evaluation -----------------------------------------------------------------
+
+
+class _Agent:
+    """The model's deterministic action on an observation, in the space it was trained in."""
+
+    def __init__(self, model: Any, victim: Any) -> None:
+        self.model = model
+        self.victim = victim
+        self.checked = False
+
+    def __call__(self, obs: Any) -> Any:
+        x = obs
+        if self.victim.normalised:
+            x = self.victim.to_policy_space(np.asarray(obs)[None])[0].astype(np.float32)
+        action, _ = self.model.predict(x, deterministic=True)
+        return action
+
+    def check_victim(self, clean_obs: Any) -> None:
+        """Warns once if the victim adapter does not act like the model (its success rates would not be the model's)."""
+        if self.checked:
+            return
+        self.checked = True
+        ours = np.asarray(self(clean_obs))
+        theirs = np.asarray(self.victim.act(np.asarray(clean_obs)[None])[0])
+        same = np.array_equal(ours, theirs) if self.victim.discrete else np.allclose(ours, theirs, atol=1e-5)
+        if not same:
+            warnings.warn(
+                f"the victim adapter {self.victim!r} picks {theirs} where {type(self.model).__name__}.predict picks {ours}: "
+                "`action_changed` and the success rate are measured on the adapter's actions",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+
+
+def _run_episode(env: gym.Env[Any, Any], agent: _Agent, episode: int, seed: int) -> dict[str, Any]:
+    obs, info = env.reset(seed=seed)
+    agent.check_victim(info["clean_obs"])
+    ret, length, attacks, changed, reached, targeted = 0.0, 0, 0, 0, 0, False
+    norms: list[float] = []
+    deviations: list[float] = []
+    continuous = not agent.victim.discrete
+    while True:
+        record = info["attack"]
+        action = agent(obs)
+        if record["attacked"]:
+            attacks += 1
+            changed += int(bool(record["action_changed"]))
+            norms.append(float(record["norm"]))
+            reached += int(bool(record.get("success", False)))
+            if continuous:
+                clean = np.asarray(agent(info["clean_obs"]), dtype=np.float64)
+                deviations.append(float(np.linalg.norm(np.asarray(action, dtype=np.float64) - clean)))
+        targeted = targeted or "target" in record
+        obs, reward, terminated, truncated, info = env.step(action)
+        ret += float(reward)
+        length += 1
+        if terminated or truncated:
+            break
+    return {
+        "episode": episode,
+        "seed": seed,
+        "return": ret,
+        "length": length,
+        "attacks": attacks,
+        "action_changed": changed,
+        "success_rate": changed / attacks if attacks else None,
+        "norm_mean": float(np.mean(norms)) if norms else 0.0,
+        "norm_max": float(np.max(norms)) if norms else 0.0,
+        "target_reached": reached if targeted else None,
+        "action_deviation": (float(np.mean(deviations)) if deviations else 0.0) if continuous else None,
+    }
+
+
+def evaluate(
+    model: Any,
+    env_id: str,
+    attack: str = "none",
+    eps: float = 3 / 255,
+    episodes: int = 50,
+    seed: int = 0,
+    t_adv: int | None = None,
+    norm: str = "linf",
+    vec_normalize: Any = None,
+    attack_kwargs: dict[str, Any] | None = None,
+    beta: float | None = None,
+    budget: float | None = None,
+    m: int | None = None,
+    n: int | None = None,
+    delta: float | None = None,
+    max_sequences: int | None = None,
+    adversary: Any = None,
+    adversary_algo: Any = "dqn",
+    adversary_mode: str = "auto",
+    env_kwargs: dict[str, Any] | None = None,
+    out: str | None = None,
+    progress: bool = False,
+    algo: str | None = None,
+) -> EvalResult:
+    """Runs ``episodes`` seeded episodes of ``model`` on ``env_id`` under ``attack`` and measures them.
+
+    Args:
+        model: a trained SB3 model (DQN, PPO, A2C, SAC, TD3 or a subclass such as RAD-DRN / RAD-PPO).
+        env_id: the Gymnasium id (highway-env and ale-py ids are registered on demand).
+        attack: one of :data:`ATTACKS`. ``random``/``fgsm``/``pgd``/``mad``/``policy`` perturb every
+            ``t_adv``-th step (``ObservationAttack`` with ``Every(t_adv)``); ``timed`` is ``TimedAttack``
+            and ``critical`` ``CriticalPoint``, both driving a targeted ``PGD``; ``none`` perturbs nothing.
+        eps: the radius, in the space the policy sees (normalised under ``vec_normalize``; [0, 1] units for pixels).
+        episodes: how many episodes; episode ``i`` is reset with seed ``seed + i``.
+        seed: the first episode's seed, also the seed of the attack's draws.
+        t_adv: attack interval; ``None``: :func:`default_t_adv` (2 highway, 5 Atari, else 1).
+        norm: ``"linf"`` or ``"l2"``.
+        vec_normalize: the ``VecNormalize`` (or its saved ``.pkl`` path) the model was trained under.
+        attack_kwargs: further arguments of the attack class (``steps``, ``sgld_noise``, ``objective``, ...).
+        beta, budget: ``timed``: attack where the preference ``≥ beta``, or the top ``budget`` share of steps
+            (default: ``budget=0.25``).
+        m, n, delta, max_sequences: ``critical``: horizon, forced steps, damage threshold, sequences per plan
+            (defaults of :class:`~rad_wrappers.attack_wrappers.CriticalPoint`).
+        adversary, adversary_algo, adversary_mode: ``policy``: the SB3 adversary (a model or a saved path),
+            its algorithm, and ``"index"``/``"delta"``/``"auto"`` (``Discrete`` actions → ``index``).
+        env_kwargs: keyword arguments of ``gym.make``.
+        out: a folder to write ``<stem>.json`` and ``<stem>.csv`` into (:meth:`EvalResult.write`); ``None``: none.
+        progress: show a tqdm bar on stderr.
+        algo: the name recorded in ``config`` (default: the model's class name in lower case).
+
+    Returns:
+        The :class:`EvalResult`.
+
+    Raises:
+        RadError: for an argument out of its domain; ``err.arg`` names it.
+
+    Example:
+        >>> import torch
+        >>> from stable_baselines3 import PPO
+        >>> from rad_wrappers.evaluate import evaluate
+        >>> torch.set_num_threads(1)
+        >>> model = PPO("MlpPolicy", "CartPole-v1", seed=0)   # a trained model in practice
+        >>> result = evaluate(model, "CartPole-v1", attack="fgsm", eps=0.1, episodes=2, seed=0, t_adv=2)
+        >>> [row["seed"] for row in result.rows], result.summary["episodes"]
+        ([0, 1], 2)
+        >>> result.summary["attacks"] == sum(row["attacks"] for row in result.rows)
+        True
+    """
+    if not isinstance(attack, str) or attack not in ATTACKS:
+        raise UnknownChoiceError(f"unknown attack {attack!r}: choose one of {', '.join(ATTACKS)}", "attack")
+    episodes = _positive_int(episodes, "episodes")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise InvalidArgumentError(f"`seed` must be an int >= 0, got {seed!r}", "seed")
+    seed = int(seed)
+    t_adv = default_t_adv(env_id) if t_adv is None else _positive_int(t_adv, "t_adv")
+    if isinstance(eps, bool) or not isinstance(eps, numbers.Real) or not math.isfinite(eps) or eps < 0:
+        raise InvalidArgumentError(f"`eps` must be a finite number >= 0, got {eps!r}", "eps")
+    eps = float(eps)
+    if norm not in ("linf", "l2"):
+        raise UnknownChoiceError(f"unknown norm {norm!r}: choose 'linf' or 'l2'", "norm")
+    if budget is not None and beta is not None:
+        raise InvalidArgumentError("give at most one of `beta` and `budget` for the timed attack", "beta")
+    if isinstance(vec_normalize, (str, os.PathLike)):
+        vec_normalize = load_vec_normalize(str(vec_normalize))
+    from rad_wrappers.victims import from_sb3
+
+    victim = from_sb3(model, vec_normalize=vec_normalize)
+    base = make_env(env_id, model.observation_space, **(env_kwargs or {}))
+    try:
+        _check_env_fits(base, model, env_id)
+        atk = _build_attack(attack, eps, norm, seed, dict(attack_kwargs or {}), adversary, adversary_algo, adversary_mode)
+        options = {"beta": beta, "budget": budget, "m": m, "n": n, "delta": delta, "max_sequences": max_sequences}
+        env = _wrap(base, victim, atk, attack, t_adv, seed, options)
+        agent = _Agent(model, victim)
+        rows = []
+        from tqdm import tqdm  # type: ignore[import-untyped]
+
+        with tqdm(total=episodes, desc=f"{env_id} {attack}", unit="ep", disable=not progress, file=sys.stderr) as bar:
+            for i in range(episodes):
+                rows.append(_run_episode(env, agent, i, seed + i))
+                bar.set_postfix(ret=f"{rows[-1]['return']:.1f}", attacks=rows[-1]["attacks"])
+                bar.update()
+    finally:
+        base.close()
+    config = {
+        "env_id": env_id,
+        "algo": algo or type(model).__name__.lower(),
+        "attack": attack,
+        "eps": eps if attack != "none" else 0.0,
+        "norm": norm,
+        "t_adv": t_adv,
+        "episodes": episodes,
+        "seed": seed,
+        "normalised": bool(victim.normalised),
+        "attack_kwargs": {k: _jsonable(v) for k, v in (attack_kwargs or {}).items()},
+        "options": {k: v for k, v in options.items() if v is not None},
+        "date": datetime.date.today().isoformat(),
+    }
+    if attack == "timed" and beta is None and budget is None:
+        config["options"]["budget"] = 0.25
+    result = EvalResult(config=config, rows=rows, summary=_summary(rows))
+    if out is not None:
+        result.write(out)
+    return result
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, (bool, int, float, str)) or value is None:
+        return value
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return repr(value)
+
+
+# -- the command --------------------------------------------------------------------
+
+#: ``err.arg`` of a RadError → the command-line option to name in the message.
+_OPTIONS = {
+    "model": "--model",
+    "algo": "--algo",
+    "env_id": "--env",
+    "env": "--env",
+    "attack": "--attack",
+    "eps": "--eps",
+    "episodes": "--episodes",
+    "seed": "--seed",
+    "t_adv": "--t-adv",
+    "norm": "--norm",
+    "vec_normalize": "--vec-normalize",
+    "adversary": "--adversary",
+    "adversary_algo": "--adversary-algo",
+    "mode": "--adversary-mode",
+    "beta": "--beta",
+    "fraction": "--budget",
+    "budget": "--budget",
+    "m": "--m",
+    "n": "--n",
+    "delta": "--delta",
+    "max_sequences": "--max-sequences",
+    "steps": "--steps",
+    "sgld_noise": "--sgld-noise",
+    "victim": "--model",
+}
+
+
+#: Which attacks take the attack options of the command line.
+_ATTACK_OPTIONS = {
+    "steps": ("pgd", "mad", "timed", "critical"),
+    "sgld_noise": ("mad",),
+    "objective": ("fgsm", "pgd"),
+}
+
+
+def _int_at_least(low: int, what: str) -> Any:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} must be an integer >= {low}, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{what} must be an integer >= {low}, got {value}")
+        return value
+
+    return parse
+
+
+def _number(what: str, low: float | None = None, high: float | None = None) -> Any:
+    def parse(text: str) -> float:
+        from rad_wrappers.demo import parse_eps
+
+        try:
+            value = parse_eps(text)
+        except argparse.ArgumentTypeError:
+            raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
+        if not math.isfinite(value) or (low is not None and value < low) or (high is not None and value > high):
+            bounds = f" in [{low}, {high}]" if high is not None else f" >= {low}" if low is not None else ""
+            raise argparse.ArgumentTypeError(f"{what} must be a finite number{bounds}, got {text!r}")
+        return value
+
+    return parse
+
+
+def _eps(text: str) -> float:
+    from rad_wrappers.demo import parse_eps
+
+    value = parse_eps(text)  # raises ArgumentTypeError naming the fraction form
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"eps must be a finite number >= 0 such as 0.05 or 3/255, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``rad eval`` argument parser."""
+    algos = sorted(algorithms())
+    p = argparse.ArgumentParser(
+        prog="rad eval",
+        description="Evaluate a trained SB3 agent under an observation attack (the paper's testing protocol).",
+        epilog="Writes <out>/<env>_<algo>_<attack>_eps<eps>_tadv<t>_seed<seed>.json and .csv. See docs/eval.md.",
+    )
+    p.add_argument("--model", required=True, help="the .zip written by model.save")
+    p.add_argument("--algo", required=True, type=_canonical, choices=algos, help="the algorithm that saved it")
+    p.add_argument("--env", required=True, dest="env_id", help="Gymnasium env id, e.g. CartPole-v1, Hopper-v5, highway-fast-v0")
+    p.add_argument("--attack", default="none", choices=ATTACKS, help="the attack (default: none)")
+    p.add_argument("--eps", type=_eps, default=3 / 255, help="radius in the policy's input space; fractions like 3/255 work (default: 3/255)")
+    p.add_argument("--norm", default="linf", choices=("linf", "l2"), help="the ball's norm (default: linf)")
+    p.add_argument("--episodes", type=_int_at_least(1, "episodes"), default=50, help="episodes (default: 50)")
+    p.add_argument("--seed", type=_int_at_least(0, "seed"), default=0, help="episode i is reset with seed+i; also seeds the attack (default: 0)")
+    p.add_argument("--t-adv", type=_int_at_least(1, "t-adv"), default=None, help="attack every t-adv steps (default: 2 highway, 5 Atari, else 1)")
+    p.add_argument("--out", default=None, help="folder for the JSON and CSV results (default: write none)")
+    p.add_argument("--vec-normalize", default=None, help="the VecNormalize .pkl the model was trained under (eps is then in normalised units)")
+    p.add_argument("--steps", type=_int_at_least(1, "steps"), default=None, help="pgd/mad/timed/critical: gradient steps (default: 10)")
+    p.add_argument("--sgld-noise", type=_number("sgld-noise", low=0.0), default=None, help="mad: SGLD noise β (default: 1)")
+    p.add_argument("--objective", choices=("auto", "action", "critic"), default=None, help="pgd/fgsm on continuous actions: what to maximise")
+    g = p.add_argument_group("policy attack")
+    g.add_argument("--adversary", default=None, help="the adversary's .zip")
+    g.add_argument("--adversary-algo", type=_canonical, choices=algos, default="dqn", help="its algorithm (default: dqn)")
+    g.add_argument("--adversary-mode", choices=("auto", "index", "delta"), default="auto", help="index: pick a neighbour (Discrete adversary); delta: a bounded shift")
+    g = p.add_argument_group("timed attack (Lin et al. 2017): give at most one of --beta, --budget")
+    g.add_argument("--beta", type=_number("beta"), default=None, help="attack where the victim's preference >= beta")
+    g.add_argument("--budget", type=_number("budget", 0.0, 1.0), default=None, help="attack the top share of steps by preference (default: 0.25)")
+    g = p.add_argument_group("critical point attack (Sun et al. 2020)")
+    g.add_argument("--m", type=_int_at_least(1, "m"), default=None, help="planning horizon (default: 10)")
+    g.add_argument("--n", type=_int_at_least(1, "n"), default=None, help="forced steps (default: 2)")
+    g.add_argument("--delta", type=_number("delta"), default=None, help="damage threshold Δ (default: 0)")
+    g.add_argument("--max-sequences", type=_int_at_least(1, "max-sequences"), default=None, help="forced sequences per plan (default: 64)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``rad eval``: prints the summary, writes the files; bad input exits with status 2 and names the option."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.beta is not None and args.budget is not None:
+        parser.error("argument --budget: give at most one of --beta and --budget")
+    if args.attack == "policy" and args.adversary is None:
+        parser.error("argument --adversary: --attack policy needs a trained adversary: pass --adversary PATH --adversary-algo ALGO")
+    attack_kwargs = {}
+    for key, value in (("steps", args.steps), ("sgld_noise", args.sgld_noise), ("objective", args.objective)):
+        if value is None:
+            continue
+        if args.attack not in _ATTACK_OPTIONS[key]:
+            flag = "--" + key.replace("_", "-")
+            parser.error(f"argument {flag}: applies to --attack {'/'.join(_ATTACK_OPTIONS[key])}, not {args.attack}")
+        attack_kwargs[key] = value
+    try:
+        model = load_model(args.model, args.algo)
+        result = evaluate(
+            model,
+            args.env_id,
+            attack=args.attack,
+            eps=args.eps,
+            episodes=args.episodes,
+            seed=args.seed,
+            t_adv=args.t_adv,
+            norm=args.norm,
+            vec_normalize=args.vec_normalize,
+            attack_kwargs=attack_kwargs,
+            beta=args.beta,
+            budget=args.budget,
+            m=args.m,
+            n=args.n,
+            delta=args.delta,
+            max_sequences=args.max_sequences,
+            adversary=args.adversary,
+            adversary_algo=args.adversary_algo,
+            adversary_mode=args.adversary_mode,
+            progress=not args.no_progress,
+            algo=args.algo,
+        )
+    except RadError as err:
+        option = _OPTIONS.get(err.arg or "")
+        parser.error(f"argument {option}: {err}" if option else str(err))
+    print(result.format_summary())
+    if args.out is not None:
+        paths = result.write(args.out)
+        print(f"wrote {paths['json']} and {paths['csv']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
