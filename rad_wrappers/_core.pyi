@@ -53,9 +53,16 @@ class NeighbourhoodKernel:
         mode: str,
         include_centre: bool,
         seed: int,
+        obs_shape: list[int] | None = None,
+        dtype: str | None = None,
     ) -> Self: ...
     def sample(self, obs: npt.NDArray[np.float32] | npt.NDArray[np.float64] | npt.NDArray[np.uint8]) -> npt.NDArray[np.generic]:
         """``[N, K, D]`` samples of the ``[N, D]`` observations, same dtype."""
+    def sample_shaped(self, obs: object, out: npt.NDArray[np.generic] | None = None) -> npt.NDArray[np.generic] | None:
+        """Samples of one observation ``obs_shape`` or a batch ``[N, *obs_shape]`` of the kernel's
+        ``dtype`` (both given at construction), shaped ``[K, *obs_shape]`` / ``[N, K, *obs_shape]``
+        and written into ``out`` when given (then returned); ``None`` for anything else (other
+        dtypes, shapes, non-contiguous arrays, non-arrays). A wrong ``out`` raises ``ShapeError``."""
     def reseed(self, seed: int) -> None:
         """Restarts every stream from ``seed``."""
     @property

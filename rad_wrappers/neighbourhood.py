@@ -113,12 +113,12 @@ class NeighbourhoodSampler:
         self.include_centre = bool(include_centre)
         self.seed = resolve_seed(seed)
         self._shape = self.obs_shape if not self.flattened else (self.dim,)
-        self._single_out = (self.k,) + self._shape
         low = np.asarray(box.low, dtype=np.float64).reshape(-1)
         high = np.asarray(box.high, dtype=np.float64).reshape(-1)
         self._kernel = _core.NeighbourhoodKernel(
-            self.eps.reshape(-1).tolist(), low.tolist(), high.tolist(), self.k, self.norm, self.mode, self.include_centre, self.seed
-        )
+            self.eps.reshape(-1).tolist(), low.tolist(), high.tolist(), self.k, self.norm, self.mode, self.include_centre, self.seed,
+            obs_shape=list(self._shape), dtype=self.dtype.name,
+        )  # fmt: skip
 
     def _check_eps(self, eps: Any) -> np.ndarray:
         try:
@@ -165,23 +165,30 @@ class NeighbourhoodSampler:
             raise ShapeError(f"`obs` has shape {arr.shape}: pass one observation {shape} or a batch [N, *{shape}]", "obs")
         return np.ascontiguousarray(arr, dtype=self.dtype), single
 
-    def sample(self, obs: Any) -> np.ndarray:
+    def sample(self, obs: Any, out: np.ndarray | None = None) -> np.ndarray:
         """Neighbours of ``obs``.
 
         Args:
             obs: one observation (shape ``obs_shape``) or a batch ``[N, *obs_shape]``; for
                 Dict/Tuple spaces a dict/tuple, a list of them, or flattened arrays.
+            out: an array to write the samples into (shape and dtype of the result,
+                C-contiguous), reused across calls to save allocating, and the OS zeroing,
+                fresh memory every step; ``obs`` must then be an array of the space's dtype.
 
         Returns:
             ``[K, *obs_shape]`` for one observation, ``[N, K, *obs_shape]`` for a batch,
             in the space's dtype (flattened ``[.., K, D]`` for Dict/Tuple spaces).
         """
-        if type(obs) is np.ndarray and obs.dtype == self.dtype and obs.flags.c_contiguous:
-            # Fast path (one observation or a batch, already in the space's dtype).
-            if obs.shape == self._shape:
-                return self._kernel.sample(obs.reshape(1, self.dim)).reshape(self._single_out)
-            if obs.shape[1:] == self._shape:
-                return self._kernel.sample(obs.reshape(obs.shape[0], self.dim)).reshape((obs.shape[0], self.k) + self._shape)
+        # Fast path: a contiguous array of the space's dtype and shape (or a batch of them),
+        # checked, sampled and shaped in one Rust call.
+        result = self._kernel.sample_shaped(obs, out)
+        if result is not None:
+            return result
+        if out is not None:
+            raise DtypeError(
+                f"`obs` must be a C-contiguous {self.dtype} array of shape {self._shape} or [N, *{self._shape}] when `out` is given",
+                "obs",
+            )
         flat, single = self.flat_batch(obs)
         out = self._kernel.sample(flat)
         shape = self.obs_shape if not self.flattened else (self.dim,)

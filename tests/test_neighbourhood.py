@@ -147,3 +147,20 @@ def test_kernel_rejects_wrong_dtype_directly() -> None:
         kernel.sample(np.zeros((2, 1), dtype=np.int32))
     with pytest.raises(error.ShapeError):
         kernel.sample(np.zeros((2, 2)))
+
+
+def test_sampling_into_a_reused_buffer_gives_the_same_samples() -> None:
+    space = spaces.Box(-1.0, 1.0, shape=(2, 3), dtype=np.float32)
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(4, 2, 3)).astype(np.float32)
+    want = rw.NeighbourhoodSampler(space, eps=0.1, k=5, seed=2).sample(obs)
+    sampler = rw.NeighbourhoodSampler(space, eps=0.1, k=5, seed=2)
+    buf = np.empty((4, 5, 2, 3), dtype=np.float32)
+    got = sampler.sample(obs, out=buf)
+    assert got is buf
+    np.testing.assert_array_equal(buf, want)
+    with pytest.raises(error.ShapeError, match="out"):
+        sampler.sample(obs, out=np.empty((4, 5, 6), dtype=np.float32))
+    with pytest.raises(error.ShapeError, match="out"):
+        sampler.sample(obs, out=np.empty((4, 5, 2, 3), dtype=np.float64))
+    with pytest.raises(error.DtypeError, match="out"):
+        sampler.sample(obs.astype(np.float64), out=buf)

@@ -29,10 +29,11 @@ def main(argv: list[str] | None = None) -> None:
     print(f"machine: {_machine()}; date: {datetime.date.today().isoformat()}\n")
     if args.only in (None, "sampler"):
         print("## NeighbourhoodSampler vs numpy Generator (L∞ uniform, eps = 3/255)\n")
-        print("| N | K | D | dtype | numpy µs | rad µs | speed-up |")
-        print("|---|---|---|---|---|---|---|")
+        print("| N | K | D | dtype | numpy µs | rad µs | speed-up | numpy µs, reused buffer | rad µs, reused buffer | speed-up |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for r in sampler.run():
-            print(f"| {r['N']} | {r['K']} | {r['D']} | {r['dtype']} | {r['numpy_us']:.1f} | {r['rad_us']:.1f} | {r['speedup']:.1f}× |")
+            buf = (f"{r['numpy_buf_us']:.1f} | {r['rad_buf_us']:.1f} | {r['speedup_buf']:.1f}×" if "speedup_buf" in r else "— | — | —")
+            print(f"| {r['N']} | {r['K']} | {r['D']} | {r['dtype']} | {r['numpy_us']:.1f} | {r['rad_us']:.1f} | {r['speedup']:.1f}× | {buf} |")
         print()
     if args.only in (None, "step"):
         print("## CCERReward step time over the bare env (analytic oracle, K = 10)\n")

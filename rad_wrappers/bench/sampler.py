@@ -31,6 +31,15 @@ def numpy_linf_uniform(rng: np.random.Generator, obs: np.ndarray, eps: float, k:
     return np.clip(offsets, low, high, out=offsets)
 
 
+def numpy_linf_uniform_into(rng: np.random.Generator, obs: np.ndarray, eps: float, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """The baseline writing into a reused buffer ``out`` ``[N, K, D]`` (float dtypes)."""
+    rng.random(out=out, dtype=out.dtype)
+    out *= 2 * eps
+    out -= eps
+    out += obs[:, None, :]
+    return np.clip(out, low, high, out=out)
+
+
 def run() -> list[dict[str, object]]:
     """Times both at each size; returns one row per size."""
     rows = []
@@ -46,5 +55,12 @@ def run() -> list[dict[str, object]]:
         rng = np.random.default_rng(0)
         t_np = per_call(lambda: numpy_linf_uniform(rng, obs, eps, k, low, high))
         t_rs = per_call(lambda: sampler.sample(obs))
-        rows.append({"N": n, "K": k, "D": d, "dtype": np.dtype(dtype).name, "numpy_us": t_np * 1e6, "rad_us": t_rs * 1e6, "speedup": t_np / t_rs})
+        row: dict[str, object] = {"N": n, "K": k, "D": d, "dtype": np.dtype(dtype).name, "numpy_us": t_np * 1e6, "rad_us": t_rs * 1e6, "speedup": t_np / t_rs}
+        if not image:
+            # Both sides writing into a buffer reused across calls (no fresh memory per call).
+            buf_np, buf_rs = np.empty((n, k, d), dtype), np.empty((n, k, d), dtype)
+            t_np_buf = per_call(lambda: numpy_linf_uniform_into(rng, obs, eps, low, high, buf_np))
+            t_rs_buf = per_call(lambda: sampler.sample(obs, out=buf_rs))
+            row.update(numpy_buf_us=t_np_buf * 1e6, rad_buf_us=t_rs_buf * 1e6, speedup_buf=t_np_buf / t_rs_buf)
+        rows.append(row)
     return rows

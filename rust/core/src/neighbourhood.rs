@@ -29,9 +29,10 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
     fn ceil_from(x: f64) -> Self;
     /// The largest value of this type <= `x`.
     fn floor_from(x: f64) -> Self;
-    /// One L∞ sample: each feature of `out` drawn in `[lo_j, hi_j]`, the row's
-    /// ball ∩ bounds already rounded inward, so `out` never leaves it.
-    fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]);
+    /// One L∞ sample in the box `[lo, hi]`: the row's ball ∩ bounds, already rounded inward,
+    /// so `out` never leaves it. Uniform mode draws uniformly on that box (the intersection,
+    /// not the ball clipped to the bounds); sign mode picks one of its corners.
+    fn linf_sample(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], out: &mut [Self]);
     /// The row's ball ∩ bounds rounded inward: `lo_j = ⌈max(c_j − r_j, low_j)⌉`,
     /// `hi_j = ⌊min(c_j + r_j, high_j)⌋` in this type's values. `radius_t` is the radius
     /// in this type; `unbounded` says the bounds are the type's whole range.
@@ -51,19 +52,32 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
             ok & (v >= *lo) & (v <= *hi)
         })
     }
-    /// All samples of one row: `block` holds `block.len() / centre.len()` samples.
-    fn linf_block(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], block: &mut [Self]) {
-        for sample in block.chunks_exact_mut(centre.len()) {
-            Self::linf_sample(rng, mode, centre, eps, lo, hi, sample);
+    /// All samples of one row: `block` holds `block.len() / lo.len()` samples.
+    fn linf_block(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], block: &mut [Self]) {
+        for sample in block.chunks_exact_mut(lo.len()) {
+            Self::linf_sample(rng, mode, lo, hi, sample);
         }
     }
 }
 
-/// A uniform draw in [-1, 1) built from 23 random bits: exponent of 1 and a
-/// random mantissa give [1, 2), no integer-to-float conversion needed.
-#[inline(always)]
-fn symmetric_f32(bits: u32) -> f32 {
-    f32::from_bits(0x3F80_0000 | (bits >> 9)) * 2.0 - 3.0
+/// Random float32 mantissas: 21 random bits in the top of the 23-bit field, three per 64-bit
+/// draw (2^21 levels across the box: finer than float32 resolves for observations of
+/// magnitude above 8·eps, and a third fewer draws than 32-bit words would need).
+#[inline]
+fn fill_mantissas(rng: &mut Bulk, out: &mut [u32]) {
+    const MASK: u64 = (1 << 21) - 1;
+    let mut triples = out.chunks_exact_mut(3);
+    for t in &mut triples {
+        let w = rng.next_u64();
+        t[0] = ((w & MASK) as u32) << 2;
+        t[1] = (((w >> 21) & MASK) as u32) << 2;
+        t[2] = (((w >> 42) & MASK) as u32) << 2;
+    }
+    let rest = triples.into_remainder();
+    let w = rng.next_u64();
+    for (i, o) in rest.iter_mut().enumerate() {
+        *o = (((w >> (21 * i)) & MASK) as u32) << 2;
+    }
 }
 
 /// Random signs for each feature, 64 per word.
@@ -97,13 +111,15 @@ impl ObsScalar for f64 {
     fn floor_from(x: f64) -> Self {
         x
     }
-    fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]) {
+    fn linf_sample(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], out: &mut [Self]) {
         match mode {
             Mode::Uniform => {
-                const SCALE: f64 = 1.0 / (1u64 << 52) as f64;
-                for ((((o, &c), &e), &l), &h) in out.iter_mut().zip(centre).zip(eps).zip(lo).zip(hi) {
-                    let u = ((rng.next_u64() >> 11) as f64) * SCALE - 1.0;
-                    *o = (c + e * u).max(l).min(h);
+                // Uniform on the box [lo, hi] = the ball ∩ bounds, rounded inward: lo + (hi − lo)·u
+                // never falls below lo, and the min keeps rounding from passing hi.
+                const SCALE: f64 = 1.0 / (1u64 << 53) as f64;
+                for ((o, &l), &h) in out.iter_mut().zip(lo).zip(hi) {
+                    let u = ((rng.next_u64() >> 11) as f64) * SCALE;
+                    *o = (l + (h - l) * u).min(h);
                 }
             }
             Mode::Sign => for_each_sign(rng, out.len(), |j, up| out[j] = if up { hi[j] } else { lo[j] }),
@@ -152,49 +168,31 @@ impl ObsScalar for f32 {
             r
         }
     }
-    fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]) {
+    fn linf_sample(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], out: &mut [Self]) {
         match mode {
-            Mode::Uniform => {
-                // Two tight passes: raw noise in place, then centre + ε·noise clamped
-                // (a zip the compiler vectorises).
-                let mut pairs = out.chunks_exact_mut(2);
-                for pair in &mut pairs {
-                    let w = rng.next_u64();
-                    pair[0] = symmetric_f32(w as u32);
-                    pair[1] = symmetric_f32((w >> 32) as u32);
-                }
-                if let [last] = pairs.into_remainder() {
-                    *last = symmetric_f32(rng.next_u64() as u32);
-                }
-                for ((((o, &c), &e), &l), &h) in out.iter_mut().zip(centre).zip(eps).zip(lo).zip(hi) {
-                    *o = (c + e * *o).max(l).min(h);
-                }
-            }
+            Mode::Uniform => Self::linf_block(rng, mode, lo, hi, out),
             // A corner is the inward-rounded bound itself: exact and inside the ball.
             Mode::Sign => for_each_sign(rng, out.len(), |j, up| out[j] = if up { hi[j] } else { lo[j] }),
         }
     }
-    fn linf_block(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], block: &mut [Self]) {
+    fn linf_block(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], block: &mut [Self]) {
         if mode == Mode::Sign {
-            for sample in block.chunks_exact_mut(centre.len()) {
-                Self::linf_sample(rng, mode, centre, eps, lo, hi, sample);
+            for sample in block.chunks_exact_mut(lo.len()) {
+                Self::linf_sample(rng, mode, lo, hi, sample);
             }
             return;
         }
-        // One long noise pass over every sample of the row, then one vectorised
-        // combine per sample: fewer, longer loops than sample by sample.
-        let mut pairs = block.chunks_exact_mut(2);
-        for pair in &mut pairs {
-            let w = rng.next_u64();
-            pair[0] = symmetric_f32(w as u32);
-            pair[1] = symmetric_f32((w >> 32) as u32);
-        }
-        if let [last] = pairs.into_remainder() {
-            *last = symmetric_f32(rng.next_u64() as u32);
-        }
-        for sample in block.chunks_exact_mut(centre.len()) {
-            for ((((o, &c), &e), &l), &h) in sample.iter_mut().zip(centre).zip(eps).zip(lo).zip(hi) {
-                *o = (c + e * *o).max(l).min(h);
+        // Uniform on the box [lo, hi] (the ball ∩ bounds, rounded inward): one long noise pass
+        // over every sample of the row, then one vectorised lo + width·u per sample.
+        // Raw mantissas first (the scalar generator's tight loop), then one vectorised pass that
+        // makes them floats in [0, 1) (exponent of 1, random mantissa: [1, 2), minus 1; no
+        // integer-to-float conversion) and maps them onto the box.
+        let width: Vec<f32> = lo.iter().zip(hi).map(|(l, h)| h - l).collect();
+        let mut bits = vec![0u32; block.len()];
+        fill_mantissas(rng, &mut bits);
+        for (sample, bits) in block.chunks_exact_mut(lo.len()).zip(bits.chunks_exact(lo.len())) {
+            for ((((o, &b), &l), &w), &h) in sample.iter_mut().zip(bits).zip(lo).zip(&width).zip(hi) {
+                *o = (l + w * (f32::from_bits(0x3F80_0000 | b) - 1.0)).min(h);
             }
         }
     }
@@ -224,28 +222,28 @@ impl ObsScalar for u8 {
     fn floor_from(x: f64) -> Self {
         x.clamp(0.0, 255.0) as u8
     }
-    fn linf_sample(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], out: &mut [Self]) {
+    fn linf_sample(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], out: &mut [Self]) {
         match mode {
             Mode::Uniform => {
                 let mut noise = vec![0u16; out.len()];
                 fill_u16(rng, &mut noise);
-                combine_u8(centre, eps, lo, hi, &noise, out);
+                combine_u8(lo, hi, &noise, out);
             }
             Mode::Sign => for_each_sign(rng, out.len(), |j, up| out[j] = if up { hi[j] } else { lo[j] }),
         }
     }
-    fn linf_block(rng: &mut Bulk, mode: Mode, centre: &[Self], eps: &[Self], lo: &[Self], hi: &[Self], block: &mut [Self]) {
+    fn linf_block(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], block: &mut [Self]) {
         if mode == Mode::Sign {
-            for sample in block.chunks_exact_mut(centre.len()) {
-                Self::linf_sample(rng, mode, centre, eps, lo, hi, sample);
+            for sample in block.chunks_exact_mut(lo.len()) {
+                Self::linf_sample(rng, mode, lo, hi, sample);
             }
             return;
         }
         // One sample's worth of noise at a time: the scratch stays in cache.
-        let mut noise = vec![0u16; centre.len()];
-        for sample in block.chunks_exact_mut(centre.len()) {
+        let mut noise = vec![0u16; lo.len()];
+        for sample in block.chunks_exact_mut(lo.len()) {
             fill_u16(rng, &mut noise);
-            combine_u8(centre, eps, lo, hi, &noise, sample);
+            combine_u8(lo, hi, &noise, sample);
         }
     }
     fn row_bounds(centre: &[Self], _radius: &[f64], radius_t: &[Self], low: &[f64], high: &[f64], unbounded: bool, lo: &mut [Self], hi: &mut [Self]) {
@@ -290,15 +288,14 @@ fn fill_u16(rng: &mut Bulk, out: &mut [u16]) {
     }
 }
 
-/// Pixels `centre + offset` with offsets uniform in `[-m, m]` (`m = eps_j`): Lemire's
-/// multiply-shift on 16-bit draws, `⌊u·(2m + 1) / 2^16⌋ − m` (bias below (2m + 1)/2^16),
-/// clamped to the row's `[lo, hi]`. 16-bit lanes throughout, so it vectorises.
+/// Pixels uniform among the integers of `[lo, hi]` (the ball ∩ bounds): Lemire's multiply-shift
+/// on 16-bit draws, `lo + ⌊u·(hi − lo + 1) / 2^16⌋` (bias below (hi − lo + 1)/2^16), never
+/// outside `[lo, hi]`. 16/32-bit lanes throughout, so it vectorises.
 #[inline]
-fn combine_u8(centre: &[u8], eps: &[u8], lo: &[u8], hi: &[u8], noise: &[u16], out: &mut [u8]) {
-    for (((((o, &c), &e), &l), &h), &u) in out.iter_mut().zip(centre).zip(eps).zip(lo).zip(hi).zip(noise) {
-        let span = 2 * e as u32 + 1;
-        let offset = ((u as u32 * span) >> 16) as i16 - e as i16;
-        *o = (c as i16 + offset).max(l as i16).min(h as i16) as u8;
+fn combine_u8(lo: &[u8], hi: &[u8], noise: &[u16], out: &mut [u8]) {
+    for (((o, &l), &h), &u) in out.iter_mut().zip(lo).zip(hi).zip(noise) {
+        let span = (h - l) as u32 + 1;
+        *o = l + ((u as u32 * span) >> 16) as u8;
     }
 }
 
@@ -319,6 +316,8 @@ pub struct NeighbourhoodSampler {
     high: Vec<f64>,
     seed: u64,
     streams: Vec<Stream>,
+    /// Threads for large batches: 1 (default) serial, 0 all cores, n at most n.
+    threads: usize,
 }
 
 impl NeighbourhoodSampler {
@@ -356,7 +355,15 @@ impl NeighbourhoodSampler {
             ));
         }
         ball.check_dim(low.len())?;
-        Ok(NeighbourhoodSampler { ball, k, mode, include_centre, low, high, seed, streams: Vec::new() })
+        Ok(NeighbourhoodSampler { ball, k, mode, include_centre, low, high, seed, streams: Vec::new(), threads: 1 })
+    }
+
+    /// Splits batches of at least 2^16 output values over `threads` threads (0: every core;
+    /// 1, the default: serial). Rows keep their own streams, so the numbers do not change.
+    /// On this project's 2-vCPU VMs a second thread did not reliably pay (docs/benchmarks.md).
+    pub fn with_threads(mut self, threads: usize) -> Self {
+        self.threads = threads;
+        self
     }
 
     /// Number of samples per observation.
@@ -430,23 +437,36 @@ impl NeighbourhoodSampler {
 
     /// `[N, K, D]` neighbours of the `[N, D]` observations; row `i` draws from stream `i`.
     pub fn sample<T: ObsScalar>(&mut self, obs: ArrayView2<T>) -> CoreResult<Array3<T>> {
+        let (n, d, k) = (obs.nrows(), self.dim(), self.k);
+        let mut out = vec![T::ZERO; n * k * d];
+        self.sample_into(obs, &mut out)?;
+        Array3::from_shape_vec((n, k, d), out).map_err(|e| CoreError::invalid("obs", e.to_string()))
+    }
+
+    /// [`Self::sample`] into a caller's buffer of `N·K·D` values (laid out `[N, K, D]`), so a
+    /// caller sampling every step can reuse one buffer instead of allocating (and the OS
+    /// zeroing) fresh memory each time.
+    pub fn sample_into<T: ObsScalar>(&mut self, obs: ArrayView2<T>, out: &mut [T]) -> CoreResult<()> {
         self.check_obs(&obs)?;
         let (n, d, k) = (obs.nrows(), self.dim(), self.k);
+        if out.len() != n * k * d {
+            return Err(CoreError::shape("out", format!("{} values ([{n}, {k}, {d}])", n * k * d), format!("{}", out.len())));
+        }
         self.ensure_streams(n);
         let obs = obs.as_standard_layout();
         let src = obs.as_slice().unwrap_or(&[]);
-        let mut out = vec![T::ZERO; n * k * d];
         // The streams leave the sampler for the call, so the job can borrow the rest of it.
         let mut all_streams = std::mem::take(&mut self.streams);
         let job = RowJob::<T>::new(self);
-        let threads = if n * k * d >= PARALLEL_THRESHOLD && n > 1 {
-            std::thread::available_parallelism().map_or(1, |t| t.get()).min(n)
+        let threads = if self.threads != 1 && n * k * d >= PARALLEL_THRESHOLD && n > 1 {
+            let all = std::thread::available_parallelism().map_or(1, |t| t.get());
+            (if self.threads == 0 { all } else { self.threads.min(all) }).min(n)
         } else {
             1
         };
         let streams = &mut all_streams[..n];
         if threads <= 1 {
-            job.rows(src, &mut out, streams);
+            job.rows(src, out, streams);
         } else {
             // Rows go out in small chunks to whichever thread is free (the caller's too), so a
             // core busy with other work slows the call down no more than running serially.
@@ -470,7 +490,7 @@ impl NeighbourhoodSampler {
             });
         }
         self.streams = all_streams;
-        Array3::from_shape_vec((n, k, d), out).map_err(|e| CoreError::invalid("obs", e.to_string()))
+        Ok(())
     }
 }
 
@@ -540,7 +560,7 @@ impl<'a, T: ObsScalar> RowJob<'a, T> {
             } else {
                 block
             };
-            T::linf_block(&mut bulk, self.mode, centre, eps_t, &lo, &hi, drawn);
+            T::linf_block(&mut bulk, self.mode, &lo, &hi, drawn);
         }
     }
 
@@ -635,8 +655,11 @@ mod tests {
     fn threaded_equals_serial() {
         let (n, d) = (64, 1200);
         let obs = Array2::from_shape_fn((n, d), |(i, j)| ((i * 31 + j) % 17) as f32 / 17.0);
-        let mut a = sampler(Norm::L2, vec![0.2], Mode::Uniform, d, -1.0, 2.0, 10);
+        let mut a = sampler(Norm::L2, vec![0.2], Mode::Uniform, d, -1.0, 2.0, 10).with_threads(0);
         let big = a.sample(obs.view()).unwrap_or_else(|e| unreachable!("{e}"));
+        let l = sampler(Norm::Linf, vec![0.2], Mode::Uniform, d, -1.0, 2.0, 10);
+        let serial = l.clone().sample(obs.view()).unwrap_or_else(|e| unreachable!("{e}"));
+        assert_eq!(l.with_threads(2).sample(obs.view()).ok(), Some(serial));
         // Row by row goes down the serial path (n = 1 never splits).
         let mut b = sampler(Norm::L2, vec![0.2], Mode::Uniform, d, -1.0, 2.0, 10);
         b.ensure_streams(n);
@@ -705,6 +728,27 @@ mod tests {
                 let chi2: f64 = bins.iter().map(|&c| (c as f64 - expect).powi(2) / expect).sum();
                 assert!(chi2 < 43.8, "feature {j}: chi2 {chi2}");
             }
+        }
+    }
+
+    /// Near a bound, L∞ uniform draws are uniform on the intersection box, with no mass piled
+    /// on the bound (as clipping a uniform draw would give): centre 0.95, eps 0.1, bound 1.
+    #[test]
+    fn linf_uniform_is_uniform_on_the_intersection_box() {
+        for dtype_f32 in [true, false] {
+            let mut s = sampler(Norm::Linf, vec![0.1], Mode::Uniform, 1, -1.0, 1.0, 20_000);
+            let (on_bound, mean, lo) = if dtype_f32 {
+                let out = s.sample(Array2::from_elem((1, 1), 0.95f32).view()).unwrap_or_else(|e| unreachable!("{e}"));
+                let v: Vec<f64> = out.iter().map(|x| *x as f64).collect();
+                (v.iter().filter(|x| **x >= 1.0).count(), v.iter().sum::<f64>() / v.len() as f64, v.iter().cloned().fold(1.0, f64::min))
+            } else {
+                let out = s.sample(Array2::from_elem((1, 1), 0.95f64).view()).unwrap_or_else(|e| unreachable!("{e}"));
+                let v: Vec<f64> = out.iter().copied().collect();
+                (v.iter().filter(|x| **x >= 1.0).count(), v.iter().sum::<f64>() / v.len() as f64, v.iter().cloned().fold(1.0, f64::min))
+            };
+            assert!(on_bound < 5, "{on_bound} samples on the bound");
+            assert!((mean - 0.925).abs() < 0.002, "mean {mean}");
+            assert!((0.85 - 1e-6..0.851).contains(&lo), "low end {lo}");
         }
     }
 
