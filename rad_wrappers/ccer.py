@@ -169,7 +169,43 @@ def _resolve_oracle(oracle: Any, env: Any) -> Any:
     return oracle
 
 
-class CCERReward(gym.Wrapper[ObsType, ActType, ObsType, ActType], gym.utils.RecordConstructorArgs):
+class _RegretOutput:
+    """What :class:`CCERReward` and :class:`VectorCCERReward` share: the signal, the output, the accessors."""
+
+    signal: RegretSignal
+    output: str
+    beta: float
+
+    def _init_regret(
+        self, env: Any, observation_space: gym.Space[Any], oracle: Any, eps: Any, k: int, norm: str, output: str,
+        beta: float, seed: int, mode: str, reward_source: str, update_oracle: bool,
+    ) -> None:  # fmt: skip
+        _check_output(output, beta)
+        self.output = output
+        self.beta = float(beta)
+        self.signal = RegretSignal(observation_space, _resolve_oracle(oracle, env), eps, k, norm, mode, seed, reward_source, update_oracle)
+
+    @property
+    def oracle(self) -> RewardOracle:
+        """The reward oracle."""
+        return self.signal.oracle
+
+    @property
+    def sampler(self) -> NeighbourhoodSampler:
+        """The neighbourhood sampler."""
+        return self.signal.sampler
+
+    @property
+    def update_oracle(self) -> bool:
+        """Whether real transitions are fed to the oracle (freeze it for evaluation with ``False``)."""
+        return self.signal.update_oracle
+
+    @update_oracle.setter
+    def update_oracle(self, value: bool) -> None:
+        self.signal.update_oracle = bool(value)
+
+
+class CCERReward(_RegretOutput, gym.Wrapper[ObsType, ActType, ObsType, ActType], gym.utils.RecordConstructorArgs):
     """Adds the CCER regret to each step: as the reward, or subtracted from it.
 
     ``info`` always carries ``env_reward`` (the env's own reward), ``ccer_regret`` and
@@ -231,32 +267,8 @@ class CCERReward(gym.Wrapper[ObsType, ActType, ObsType, ActType], gym.utils.Reco
             mode=mode, reward_source=reward_source, update_oracle=update_oracle,
         )  # fmt: skip
         gym.Wrapper.__init__(self, env)
-        _check_output(output, beta)
-        self.output = output
-        self.beta = float(beta)
-        self.signal = RegretSignal(
-            env.observation_space, _resolve_oracle(oracle, env), eps, k, norm, mode, seed, reward_source, update_oracle
-        )
+        self._init_regret(env, env.observation_space, oracle, eps, k, norm, output, beta, seed, mode, reward_source, update_oracle)
         self._last_obs: Any = None
-
-    @property
-    def oracle(self) -> RewardOracle:
-        """The reward oracle."""
-        return self.signal.oracle
-
-    @property
-    def sampler(self) -> NeighbourhoodSampler:
-        """The neighbourhood sampler."""
-        return self.signal.sampler
-
-    @property
-    def update_oracle(self) -> bool:
-        """Whether real transitions are fed to the oracle (freeze it for evaluation with ``False``)."""
-        return self.signal.update_oracle
-
-    @update_oracle.setter
-    def update_oracle(self, value: bool) -> None:
-        self.signal.update_oracle = bool(value)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[ObsType, dict[str, Any]]:
         """Resets the env; a seeded reset also restarts the neighbourhood streams."""
@@ -292,7 +304,7 @@ class CCERReward(gym.Wrapper[ObsType, ActType, ObsType, ActType], gym.utils.Reco
         return [obs] if isinstance(obs, (dict, tuple)) else np.asarray(obs)[None]
 
 
-class VectorCCERReward(VectorWrapper, gym.utils.RecordConstructorArgs):
+class VectorCCERReward(_RegretOutput, VectorWrapper, gym.utils.RecordConstructorArgs):
     """:class:`CCERReward` for a Gymnasium ``VectorEnv``: all members in one Rust call per step.
 
     Member ``i`` draws its neighbours from a random stream of its own. With the default
@@ -339,12 +351,7 @@ class VectorCCERReward(VectorWrapper, gym.utils.RecordConstructorArgs):
             mode=mode, reward_source=reward_source, update_oracle=update_oracle,
         )  # fmt: skip
         VectorWrapper.__init__(self, env)
-        _check_output(output, beta)
-        self.output = output
-        self.beta = float(beta)
-        self.signal = RegretSignal(
-            env.single_observation_space, _resolve_oracle(oracle, env), eps, k, norm, mode, seed, reward_source, update_oracle
-        )
+        self._init_regret(env, env.single_observation_space, oracle, eps, k, norm, output, beta, seed, mode, reward_source, update_oracle)
         self._autoreset_mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         self._last_obs: Any = None
         self._resetting = np.zeros(self.num_envs, dtype=bool)

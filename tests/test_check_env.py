@@ -43,8 +43,13 @@ def _checker_warnings(env: gym.Env) -> set[str]:
         warnings.simplefilter("always")
         gym_check_env(env, skip_render_check=True)
         sb3_check_env(env, warn=True, skip_render_check=True)
-    # The checkers say a wrapped env is not its unwrapped self: that is the point here.
-    return {str(w.message) for w in caught if "different from the unwrapped" not in str(w.message)}
+    # The checkers warn with UserWarning (other categories, e.g. a ResourceWarning from an earlier
+    # test's garbage, are not theirs); that a wrapped env is not its unwrapped self is the point here.
+    return {
+        str(w.message)
+        for w in caught
+        if issubclass(w.category, UserWarning) and "different from the unwrapped" not in str(w.message)
+    }
 
 
 @pytest.mark.parametrize("env_id", ENVS)

@@ -8,7 +8,7 @@
 //! Row `i` draws its noise from stream `i` of the stepper's seed, so a
 //! vector-env member has a stream of its own.
 
-use crate::ball::{Ball, Norm};
+use crate::ball::{check_bounds, Ball, Norm};
 use crate::error::{CoreError, CoreResult};
 use crate::neighbourhood::ObsScalar;
 use crate::rng::{self, Stream};
@@ -33,23 +33,6 @@ fn at(values: &[f64], j: usize) -> f64 {
     } else {
         values[j]
     }
-}
-
-/// Checks bounds: same length, not empty, `low <= high`, no NaN.
-fn check_bounds(low: &[f64], high: &[f64]) -> CoreResult<()> {
-    if low.len() != high.len() {
-        return Err(CoreError::shape("high", format!("{} bounds, as many as `low`", low.len()), format!("{}", high.len())));
-    }
-    if low.is_empty() {
-        return Err(CoreError::invalid("low", "the observation has no features"));
-    }
-    if let Some(j) = (0..low.len()).find(|&j| low[j].is_nan() || high[j].is_nan() || low[j] > high[j]) {
-        return Err(CoreError::invalid(
-            "low",
-            format!("bounds of feature {j} are [{}, {}]: need low <= high and no NaN", low[j], high[j]),
-        ));
-    }
-    Ok(())
 }
 
 /// Checks that `arr` is `[n, d]` (when `n` is given) and holds no NaN.

@@ -57,6 +57,23 @@ impl FromStr for Mode {
     }
 }
 
+/// Checks observation bounds: as many `high` as `low`, at least one feature, `low <= high`, no NaN.
+pub fn check_bounds(low: &[f64], high: &[f64]) -> CoreResult<()> {
+    if low.len() != high.len() {
+        return Err(CoreError::shape("high", format!("{} bounds, as many as `low`", low.len()), format!("{}", high.len())));
+    }
+    if low.is_empty() {
+        return Err(CoreError::invalid("low", "the observation has no features"));
+    }
+    if let Some(j) = (0..low.len()).find(|&j| low[j].is_nan() || high[j].is_nan() || low[j] > high[j]) {
+        return Err(CoreError::invalid(
+            "low",
+            format!("bounds of feature {j} are [{}, {}]: need low <= high and no NaN", low[j], high[j]),
+        ));
+    }
+    Ok(())
+}
+
 /// A ball of radius `eps` (one value, or one per feature) in norm `norm`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ball {

@@ -29,10 +29,10 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
     fn ceil_from(x: f64) -> Self;
     /// The largest value of this type <= `x`.
     fn floor_from(x: f64) -> Self;
-    /// One L∞ sample in the box `[lo, hi]`: the row's ball ∩ bounds, already rounded inward,
-    /// so `out` never leaves it. Uniform mode draws uniformly on that box (the intersection,
-    /// not the ball clipped to the bounds); sign mode picks one of its corners.
-    fn linf_sample(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], out: &mut [Self]);
+    /// L∞ uniform samples of one row: `block` holds `block.len() / lo.len()` samples, each drawn
+    /// uniformly on the box `[lo, hi]` (the row's ball ∩ bounds, already rounded inward: the
+    /// intersection, not the ball clipped to the bounds), so no sample leaves it.
+    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self]);
     /// The row's ball ∩ bounds rounded inward: `lo_j = ⌈max(c_j − r_j, low_j)⌉`,
     /// `hi_j = ⌊min(c_j + r_j, high_j)⌋` in this type's values. `radius_t` is the radius
     /// in this type; `unbounded` says the bounds are the type's whole range.
@@ -52,11 +52,13 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
             ok & (v >= *lo) & (v <= *hi)
         })
     }
-    /// All samples of one row: `block` holds `block.len() / lo.len()` samples.
-    fn linf_block(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], block: &mut [Self]) {
-        for sample in block.chunks_exact_mut(lo.len()) {
-            Self::linf_sample(rng, mode, lo, hi, sample);
-        }
+}
+
+/// L∞ sign samples of one row: random corners of the box `[lo, hi]`. A corner is the
+/// inward-rounded bound itself, exact and inside the ball.
+fn corners<T: ObsScalar>(rng: &mut Bulk, lo: &[T], hi: &[T], block: &mut [T]) {
+    for sample in block.chunks_exact_mut(lo.len()) {
+        for_each_sign(rng, sample.len(), |j, up| sample[j] = if up { hi[j] } else { lo[j] });
     }
 }
 
@@ -111,18 +113,14 @@ impl ObsScalar for f64 {
     fn floor_from(x: f64) -> Self {
         x
     }
-    fn linf_sample(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], out: &mut [Self]) {
-        match mode {
-            Mode::Uniform => {
-                // Uniform on the box [lo, hi] = the ball ∩ bounds, rounded inward: lo + (hi − lo)·u
-                // never falls below lo, and the min keeps rounding from passing hi.
-                const SCALE: f64 = 1.0 / (1u64 << 53) as f64;
-                for ((o, &l), &h) in out.iter_mut().zip(lo).zip(hi) {
-                    let u = ((rng.next_u64() >> 11) as f64) * SCALE;
-                    *o = (l + (h - l) * u).min(h);
-                }
+    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self]) {
+        // lo + (hi − lo)·u never falls below lo, and the min keeps rounding from passing hi.
+        const SCALE: f64 = 1.0 / (1u64 << 53) as f64;
+        for sample in block.chunks_exact_mut(lo.len()) {
+            for ((o, &l), &h) in sample.iter_mut().zip(lo).zip(hi) {
+                let u = ((rng.next_u64() >> 11) as f64) * SCALE;
+                *o = (l + (h - l) * u).min(h);
             }
-            Mode::Sign => for_each_sign(rng, out.len(), |j, up| out[j] = if up { hi[j] } else { lo[j] }),
         }
     }
 }
@@ -168,22 +166,7 @@ impl ObsScalar for f32 {
             r
         }
     }
-    fn linf_sample(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], out: &mut [Self]) {
-        match mode {
-            Mode::Uniform => Self::linf_block(rng, mode, lo, hi, out),
-            // A corner is the inward-rounded bound itself: exact and inside the ball.
-            Mode::Sign => for_each_sign(rng, out.len(), |j, up| out[j] = if up { hi[j] } else { lo[j] }),
-        }
-    }
-    fn linf_block(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], block: &mut [Self]) {
-        if mode == Mode::Sign {
-            for sample in block.chunks_exact_mut(lo.len()) {
-                Self::linf_sample(rng, mode, lo, hi, sample);
-            }
-            return;
-        }
-        // Uniform on the box [lo, hi] (the ball ∩ bounds, rounded inward): one long noise pass
-        // over every sample of the row, then one vectorised lo + width·u per sample.
+    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self]) {
         // Raw mantissas first (the scalar generator's tight loop), then one vectorised pass that
         // makes them floats in [0, 1) (exponent of 1, random mantissa: [1, 2), minus 1; no
         // integer-to-float conversion) and maps them onto the box.
@@ -222,23 +205,7 @@ impl ObsScalar for u8 {
     fn floor_from(x: f64) -> Self {
         x.clamp(0.0, 255.0) as u8
     }
-    fn linf_sample(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], out: &mut [Self]) {
-        match mode {
-            Mode::Uniform => {
-                let mut noise = vec![0u16; out.len()];
-                fill_u16(rng, &mut noise);
-                combine_u8(lo, hi, &noise, out);
-            }
-            Mode::Sign => for_each_sign(rng, out.len(), |j, up| out[j] = if up { hi[j] } else { lo[j] }),
-        }
-    }
-    fn linf_block(rng: &mut Bulk, mode: Mode, lo: &[Self], hi: &[Self], block: &mut [Self]) {
-        if mode == Mode::Sign {
-            for sample in block.chunks_exact_mut(lo.len()) {
-                Self::linf_sample(rng, mode, lo, hi, sample);
-            }
-            return;
-        }
+    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self]) {
         // One sample's worth of noise at a time: the scratch stays in cache.
         let mut noise = vec![0u16; lo.len()];
         for sample in block.chunks_exact_mut(lo.len()) {
@@ -338,22 +305,7 @@ impl NeighbourhoodSampler {
         if k < 1 {
             return Err(CoreError::invalid("k", "it is 0: ask for at least one neighbour (k >= 1)"));
         }
-        if low.len() != high.len() {
-            return Err(CoreError::shape(
-                "high",
-                format!("{} bounds, as many as `low`", low.len()),
-                format!("{}", high.len()),
-            ));
-        }
-        if low.is_empty() {
-            return Err(CoreError::invalid("low", "the observation has no features"));
-        }
-        if let Some(j) = (0..low.len()).find(|&j| low[j].is_nan() || high[j].is_nan() || low[j] > high[j]) {
-            return Err(CoreError::invalid(
-                "low",
-                format!("bounds of feature {j} are [{}, {}]: need low <= high and no NaN", low[j], high[j]),
-            ));
-        }
+        crate::ball::check_bounds(&low, &high)?;
         ball.check_dim(low.len())?;
         Ok(NeighbourhoodSampler { ball, k, mode, include_centre, low, high, seed, streams: Vec::new(), threads: 1 })
     }
@@ -560,7 +512,10 @@ impl<'a, T: ObsScalar> RowJob<'a, T> {
             } else {
                 block
             };
-            T::linf_block(&mut bulk, self.mode, &lo, &hi, drawn);
+            match self.mode {
+                Mode::Uniform => T::uniform_box(&mut bulk, &lo, &hi, drawn),
+                Mode::Sign => corners(&mut bulk, &lo, &hi, drawn),
+            }
         }
     }
 
