@@ -41,6 +41,7 @@ def test_ccer_callback_writes_the_rollout_regret_statistics_to_the_logger(tmp_pa
     model.set_logger(configure(str(tmp_path), ["csv", "tensorboard"]))
     model.learn(256, callback=CCERCallback())
     model.logger.dump(model.num_timesteps)
+    model.logger.close()
     rows = [r for r in _rows(str(tmp_path)) if r.get("ccer/regret_mean")]
     assert len(rows) == 2  # one record per rollout
     regrets = model.rollout_buffer.rewards.reshape(-1)  # the last rollout
@@ -178,6 +179,7 @@ def test_robust_eval_during_learning_logs_each_env(tmp_path: os.PathLike[str]) -
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(256, callback=callback)
     model.logger.dump(model.num_timesteps)
+    model.logger.close()
     assert [e["timesteps"] for e in callback.evaluations] == [128, 256]
     rows = [r for r in _rows(str(tmp_path)) if r.get("robust_eval/score")]
     assert len(rows) == 2

@@ -62,6 +62,7 @@ def test_logged_weight_follows_the_ramp_over_a_learn_call(tmp_path: os.PathLike[
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(3 * SMALL["n_steps"])
     model.logger.dump(model.num_timesteps)  # SB3 writes a rollout's training record at the next one
+    model.logger.close()
     weights = [float(r["train/ccer_weight"]) for r in _csv_rows(str(tmp_path)) if r.get("train/ccer_weight")]
     # Three rollouts: after 1/3, 2/3 and all of the call.
     np.testing.assert_allclose(weights, [0.8 / 3, 0.8 * 2 / 3, 0.8], rtol=1e-6)
@@ -182,6 +183,7 @@ def test_hopper_smoke_with_the_mujoco_oracle(tmp_path: os.PathLike[str]) -> None
     model = RadPPO("MlpPolicy", env, n_steps=512, batch_size=64, n_epochs=2, seed=0)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(2048)
+    model.logger.close()
     assert model.num_timesteps == 2048
     last = _csv_rows(str(tmp_path))[-1]
     assert np.isfinite(float(last["train/ccer_critic_loss"]))
