@@ -32,7 +32,7 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
     /// L∞ uniform samples of one row: `block` holds `block.len() / lo.len()` samples, each drawn
     /// uniformly on the box `[lo, hi]` (the row's ball ∩ bounds, already rounded inward: the
     /// intersection, not the ball clipped to the bounds), so no sample leaves it.
-    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self]);
+    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self], scratch: &mut Scratch);
     /// The row's ball ∩ bounds rounded inward: `lo_j = ⌈max(c_j − r_j, low_j)⌉`,
     /// `hi_j = ⌊min(c_j + r_j, high_j)⌋` in this type's values. `radius_t` is the radius
     /// in this type; `unbounded` says the bounds are the type's whole range.
@@ -51,6 +51,35 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
             let v = v.to_f64();
             ok & (v >= *lo) & (v <= *hi)
         })
+    }
+}
+
+/// Buffers reused across the rows of a call, so no row allocates (or zeroes) its own.
+#[derive(Debug, Default)]
+pub struct Scratch {
+    width: Vec<f32>,
+    words: Vec<u32>,
+    halves: Vec<u16>,
+}
+
+impl Scratch {
+    /// A `width` buffer of `d` and a `words` buffer of `n` values (contents unspecified).
+    fn split(&mut self, d: usize, n: usize) -> (&mut [f32], &mut [u32]) {
+        if self.width.len() < d {
+            self.width.resize(d, 0.0);
+        }
+        if self.words.len() < n {
+            self.words.resize(n, 0);
+        }
+        (&mut self.width[..d], &mut self.words[..n])
+    }
+
+    /// A buffer of `n` 16-bit values (contents unspecified).
+    fn halves(&mut self, n: usize) -> &mut [u16] {
+        if self.halves.len() < n {
+            self.halves.resize(n, 0);
+        }
+        &mut self.halves[..n]
     }
 }
 
@@ -113,7 +142,7 @@ impl ObsScalar for f64 {
     fn floor_from(x: f64) -> Self {
         x
     }
-    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self]) {
+    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self], _scratch: &mut Scratch) {
         // lo + (hi − lo)·u never falls below lo, and the min keeps rounding from passing hi.
         const SCALE: f64 = 1.0 / (1u64 << 53) as f64;
         for sample in block.chunks_exact_mut(lo.len()) {
@@ -166,15 +195,17 @@ impl ObsScalar for f32 {
             r
         }
     }
-    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self]) {
+    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self], scratch: &mut Scratch) {
         // Raw mantissas first (the scalar generator's tight loop), then one vectorised pass that
         // makes them floats in [0, 1) (exponent of 1, random mantissa: [1, 2), minus 1; no
         // integer-to-float conversion) and maps them onto the box.
-        let width: Vec<f32> = lo.iter().zip(hi).map(|(l, h)| h - l).collect();
-        let mut bits = vec![0u32; block.len()];
-        fill_mantissas(rng, &mut bits);
+        let (width, bits) = scratch.split(lo.len(), block.len());
+        for ((w, l), h) in width.iter_mut().zip(lo).zip(hi) {
+            *w = h - l;
+        }
+        fill_mantissas(rng, bits);
         for (sample, bits) in block.chunks_exact_mut(lo.len()).zip(bits.chunks_exact(lo.len())) {
-            for ((((o, &b), &l), &w), &h) in sample.iter_mut().zip(bits).zip(lo).zip(&width).zip(hi) {
+            for ((((o, &b), &l), &w), &h) in sample.iter_mut().zip(bits.iter()).zip(lo).zip(width.iter()).zip(hi) {
                 *o = (l + w * (f32::from_bits(0x3F80_0000 | b) - 1.0)).min(h);
             }
         }
@@ -205,12 +236,12 @@ impl ObsScalar for u8 {
     fn floor_from(x: f64) -> Self {
         x.clamp(0.0, 255.0) as u8
     }
-    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self]) {
+    fn uniform_box(rng: &mut Bulk, lo: &[Self], hi: &[Self], block: &mut [Self], scratch: &mut Scratch) {
         // One sample's worth of noise at a time: the scratch stays in cache.
-        let mut noise = vec![0u16; lo.len()];
+        let noise = scratch.halves(lo.len());
         for sample in block.chunks_exact_mut(lo.len()) {
-            fill_u16(rng, &mut noise);
-            combine_u8(lo, hi, &noise, sample);
+            fill_u16(rng, noise);
+            combine_u8(lo, hi, noise, sample);
         }
     }
     fn row_bounds(centre: &[Self], _radius: &[f64], radius_t: &[Self], low: &[f64], high: &[f64], unbounded: bool, lo: &mut [Self], hi: &mut [Self]) {
@@ -502,6 +533,7 @@ impl<'a, T: ObsScalar> RowJob<'a, T> {
         let (radius, eps_t) = (&self.radius, &self.eps_t);
         let mut lo = vec![T::ceil_from(0.0); d];
         let mut hi = lo.clone();
+        let mut scratch = Scratch::default();
         for ((centre, block), rng) in src.chunks(d).zip(out.chunks_mut(self.k * d)).zip(streams.iter_mut()) {
             T::row_bounds(centre, radius, eps_t, self.low, self.high, self.unbounded, &mut lo, &mut hi);
             let mut bulk = Bulk::from_stream(rng);
@@ -513,7 +545,7 @@ impl<'a, T: ObsScalar> RowJob<'a, T> {
                 block
             };
             match self.mode {
-                Mode::Uniform => T::uniform_box(&mut bulk, &lo, &hi, drawn),
+                Mode::Uniform => T::uniform_box(&mut bulk, &lo, &hi, drawn, &mut scratch),
                 Mode::Sign => corners(&mut bulk, &lo, &hi, drawn),
             }
         }
