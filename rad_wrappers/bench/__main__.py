@@ -7,7 +7,7 @@ import datetime
 import os
 import platform
 
-from rad_wrappers.bench import regret_source, sampler, step
+from rad_wrappers.bench import regret_source, sampler, step, training
 
 
 def _machine() -> str:
@@ -23,7 +23,7 @@ def _machine() -> str:
 def main(argv: list[str] | None = None) -> None:
     """Prints the tables as markdown."""
     parser = argparse.ArgumentParser(prog="python -m rad_wrappers.bench", description=__doc__)
-    parser.add_argument("--only", choices=["sampler", "step", "regret-source"], help="run one table only")
+    parser.add_argument("--only", choices=["sampler", "step", "regret-source", "training"], help="run one table only")
     parser.add_argument("--steps", type=int, default=2000, help="env steps per step-time measurement")
     args = parser.parse_args(argv)
     print(f"machine: {_machine()}; date: {datetime.date.today().isoformat()}\n")
@@ -48,6 +48,14 @@ def main(argv: list[str] | None = None) -> None:
         print("|---|---|---|---|---|---|---|")
         for r in regret_source.run():
             print(f"| {r['env']} | {r['source']} | {r['steps']} | {r['mean']:.4f} | {r['std']:.4f} | {r['max']:.3f} | {100 * r['zero']:.1f} % |")
+        print()
+
+    if args.only == "training":
+        print("## Training throughput on Hopper-v5 (n_steps = 2048, [256, 256], seed 0, one thread)\n")
+        print("| variant | steps | steps/s | vs PPO |")
+        print("|---|---|---|---|")
+        for r in training.run():
+            print(f"| {r['variant']} | {r['steps']} | {r['rate']:.0f} | {r['ratio']:.2f} |")
         print()
 
 
