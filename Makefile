@@ -9,10 +9,6 @@ PY := $(VENV)/bin/python
 PYTHON ?= python3
 RUST_SRC := $(shell find rust -name '*.rs' -o -name Cargo.toml) Cargo.toml pyproject.toml
 PYTEST_ARGS ?=
-# highway-env's intersection traffic depends on set iteration order, i.e. on Python's hash seed
-# (oracle fidelity over 150 steps ranged 0.57-0.87 across PYTHONHASHSEED 0-4): fix it so tests
-# and benchmarks replay exactly.
-export PYTHONHASHSEED := 0
 
 .PHONY: demo test test-rust test-py bench build venv clean
 

@@ -14,6 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from rad_wrappers._seeding import RandomActions
 from rad_wrappers.ccer import CCERReward
 from rad_wrappers.oracles.selection import for_env
 
@@ -31,10 +32,10 @@ def parse_eps(text: str) -> float:
 def run_episode(env: gym.Env[Any, Any], seed: int) -> dict[str, float]:
     """One random-policy episode; returns its statistics."""
     env.reset(seed=seed)
-    env.action_space.seed(seed)
+    random_action = RandomActions(env, seed)
     ret, regrets, minima, steps = 0.0, [], [], 0
     while True:
-        _, _, terminated, truncated, info = env.step(env.action_space.sample())
+        _, _, terminated, truncated, info = env.step(random_action())
         ret += info["env_reward"]
         regrets.append(info["ccer_regret"])
         minima.append(info["neighbour_reward_min"])

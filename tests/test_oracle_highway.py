@@ -125,8 +125,9 @@ def test_intersection_exit_lanes_match_the_road() -> None:
 
 
 # Thresholds sit below what was measured with these step counts and seed 0
-# (correlation / mean abs error): highway-fast 0.964 / 0.010, merge 0.949 / 0.023,
-# roundabout 0.416 / 0.078, intersection 0.748 / 0.126.
+# (correlation / mean abs error): highway-fast 0.880 / 0.021, merge 0.976 / 0.020,
+# roundabout 0.478 / 0.073, intersection 0.743 / 0.201. The rollouts replay exactly
+# in any process (measure_fidelity draws its actions through RandomActions).
 @pytest.mark.parametrize(
     ("env_id", "steps", "min_corr", "max_mae"),
     [

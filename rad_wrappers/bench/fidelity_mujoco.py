@@ -13,6 +13,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from rad_wrappers._seeding import RandomActions
 from rad_wrappers.oracles.fidelity import Fidelity, measure_fidelity
 from rad_wrappers.oracles.mujoco import MujocoLocomotionReward
 
@@ -41,13 +42,13 @@ def term_check(env_id: str, steps: int = 5000, seed: int = 0) -> dict[str, Any]:
     """
     env = gym.make(env_id)
     oracle = MujocoLocomotionReward(env)
-    env.action_space.seed(seed)
+    random_action = RandomActions(env, seed)
     obs, _ = env.reset(seed=seed)
     fwd: list[tuple[float, float, float]] = []
     healthy_mismatch = 0
     post_diff: dict[str, float] = {}
     for _ in range(steps):
-        action = env.action_space.sample()
+        action = random_action()
         next_obs, _, terminated, truncated, info = env.step(action)
         pre = oracle.terms(obs[None], action[None])
         post = oracle.terms(next_obs[None], action[None])

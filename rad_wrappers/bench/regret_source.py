@@ -12,6 +12,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from rad_wrappers._seeding import RandomActions
 from rad_wrappers.ccer import CCERReward
 from rad_wrappers.oracles.selection import for_env
 
@@ -23,10 +24,10 @@ def run(env_id: str = "Hopper-v5", steps: int = 2000, seed: int = 0) -> list[dic
         base = gym.make(env_id)
         env = CCERReward(base, for_env(base), eps=3 / 255, k=10, seed=seed, reward_source=source)
         env.reset(seed=seed)
-        env.action_space.seed(seed)
+        random_action = RandomActions(env, seed)
         regrets = []
         for _ in range(steps):
-            _, r, term, trunc, _ = env.step(env.action_space.sample())
+            _, r, term, trunc, _ = env.step(random_action())
             regrets.append(r)
             if term or trunc:
                 env.reset()

@@ -12,6 +12,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
+from rad_wrappers._seeding import RandomActions
 from rad_wrappers.oracles.base import RewardOracle
 
 
@@ -45,14 +46,14 @@ def measure_fidelity(
         env: the env (its reward is the reference).
         oracle: the oracle under test.
         steps: transitions to compare.
-        seed: seeds the env and the action space.
+        seed: seeds the env and the random actions (:class:`~rad_wrappers._seeding.RandomActions`).
         policy: maps an observation to an action; random actions by default.
     """
-    env.action_space.seed(seed)
+    random_action = RandomActions(env, seed)
     obs, _ = env.reset(seed=seed)
     env_r, orc_r, episodes = [], [], 1
     for _ in range(steps):
-        action = env.action_space.sample() if policy is None else policy(obs)
+        action = random_action() if policy is None else policy(obs)
         next_obs, reward, terminated, truncated, _ = env.step(action)
         pred = oracle(np.asarray(obs)[None], np.asarray(action)[None])[0]
         env_r.append(float(reward))
