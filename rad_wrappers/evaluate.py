@@ -79,12 +79,14 @@ def _canonical(name: str) -> str:
 
 
 def algorithms() -> dict[str, Any]:
-    """``--algo`` name → SB3 algorithm class: SB3's ``dqn``, ``ppo``, ``a2c``, ``sac``, ``td3``, and the
-    project's ``rad-drn`` / ``rad-ppo`` where :mod:`rad_wrappers.sb3` provides them."""
+    """``--algo`` name → model class: SB3's ``dqn``, ``ppo``, ``a2c``, ``sac``, ``td3``, and the
+    project's ``rad-drn`` / ``rad-ppo`` / ``rad-drn-util`` (:class:`~rad_wrappers.sb3.RadDRNUtility`,
+    the conservatism trick) where :mod:`rad_wrappers.sb3` provides them."""
     import stable_baselines3 as sb3
 
     registry: dict[str, Any] = {"dqn": sb3.DQN, "ppo": sb3.PPO, "a2c": sb3.A2C, "sac": sb3.SAC, "td3": sb3.TD3}
-    for name, module, attr in (("rad-drn", "rad_wrappers.sb3.drn", "RadDRN"), ("rad-ppo", "rad_wrappers.sb3.ppo", "RadPPO")):
+    rad = (("rad-drn", "rad_wrappers.sb3.drn", "RadDRN"), ("rad-ppo", "rad_wrappers.sb3.ppo", "RadPPO"), ("rad-drn-util", "rad_wrappers.sb3.utility", "RadDRNUtility"))
+    for name, module, attr in rad:
         try:
             import importlib
 
@@ -462,7 +464,8 @@ def evaluate(
     """Runs ``episodes`` seeded episodes of ``model`` on ``env_id`` under ``attack`` and measures them.
 
     Args:
-        model: a trained SB3 model (DQN, PPO, A2C, SAC, TD3 or a subclass such as RAD-DRN / RAD-PPO).
+        model: a trained SB3 model (DQN, PPO, A2C, SAC, TD3 or a subclass such as RAD-DRN / RAD-PPO),
+            or a :class:`~rad_wrappers.sb3.RadDRNUtility`.
         env_id: the Gymnasium id (highway-env and ale-py ids are registered on demand).
         attack: one of :data:`ATTACKS`. ``random``/``fgsm``/``pgd``/``mad``/``policy`` perturb every
             ``t_adv``-th step (``ObservationAttack`` with ``Every(t_adv)``); ``timed`` is ``TimedAttack``

@@ -24,7 +24,7 @@ from torch import distributions as D
 
 from rad_wrappers.error import DtypeError, InvalidArgumentError, ShapeError, SpaceNotSupportedError, UnknownChoiceError
 
-__all__ = ["Victim", "TorchVictim", "from_sb3", "KINDS"]
+__all__ = ["Victim", "TorchVictim", "UtilityVictim", "from_sb3", "KINDS"]
 
 KINDS = ("q", "logits", "gaussian", "deterministic")
 _OBS_DTYPES = (np.dtype(np.float32), np.dtype(np.float64), np.dtype(np.uint8))
@@ -423,12 +423,46 @@ class SB3ActorQVictim(_SB3Victim):
         return torch.min(torch.cat(qs, dim=1), dim=1).values
 
 
+class UtilityVictim(Victim):
+    """:class:`~rad_wrappers.sb3.RadDRNUtility` (the conservatism trick) as a ``"q"`` victim.
+
+    Per row, the chooser's greedy choice at ``z`` selects the scores: the value DQN's ``Q(z, ·)``
+    (choice 0) or the RAD-DRN's ``−δ(z, ·)`` (choice 1). Their argmax is the action
+    ``RadDRNUtility.predict`` takes. Gradients flow through the chosen model's scores, not through
+    the choice, which is a hard switch. A perturbation that flips the choice still changes
+    :meth:`act`, and so the success an attack wrapper measures.
+
+    Attributes:
+        chooser, value_victim, regret_victim: the three underlying :class:`SB3DQNVictim` adapters
+            (the regret one minimising).
+    """
+
+    def __init__(self, model: Any, vec_normalize: Any = None) -> None:
+        self.model = model
+        self.chooser = SB3DQNVictim(model.chooser, vec_normalize)
+        self.value_victim = from_sb3(model.value_model, vec_normalize)
+        self.regret_victim = from_sb3(model.regret_model, vec_normalize)
+        for name, v in (("value_model", self.value_victim), ("regret_model", self.regret_victim)):
+            if not isinstance(v, SB3DQNVictim):
+                raise SpaceNotSupportedError(f"the utility's {name} is a {type(v.model).__name__}: the conservatism trick serves DQN-family models", "model")
+        super().__init__(self.value_victim.observation_space, self.value_victim.action_space, "q", vec_normalize, self.value_victim.device)
+
+    def choices(self, z: torch.Tensor) -> torch.Tensor:
+        """The chooser's greedy choice per row (0: the value model, 1: the regret model)."""
+        return self.chooser.scores(z).argmax(dim=-1)
+
+    def scores(self, z: torch.Tensor) -> torch.Tensor:
+        pick_regret = (self.choices(z) == 1)[:, None]
+        return torch.where(pick_regret, self.regret_victim.scores(z), self.value_victim.scores(z))
+
+
 def from_sb3(model: Any, vec_normalize: Any = None) -> Victim:
     """The victim adapter of a Stable-Baselines3 model.
 
     DQN gives a ``"q"`` victim, PPO/A2C a ``"logits"`` (Discrete) or ``"gaussian"`` (Box) one,
     SAC/TD3 a ``"deterministic"`` one. Subclasses of these algorithms (RAD-DRN, RAD-PPO) are
-    recognised by their policy class.
+    recognised by their policy class, and a :class:`~rad_wrappers.sb3.RadDRNUtility` gives a
+    :class:`UtilityVictim`.
 
     Args:
         model: a trained (or untrained) SB3 model.
@@ -452,6 +486,10 @@ def from_sb3(model: Any, vec_normalize: Any = None) -> Victim:
     from stable_baselines3.sac.policies import SACPolicy
     from stable_baselines3.td3.policies import TD3Policy
 
+    from rad_wrappers.sb3.utility import RadDRNUtility
+
+    if isinstance(model, RadDRNUtility):
+        return UtilityVictim(model, vec_normalize)
     policy = getattr(model, "policy", None)
     if isinstance(policy, DQNPolicy):
         # RAD-DRN's policies act by argmin over the q-regret (rad_wrappers.sb3.drn).
@@ -465,6 +503,6 @@ def from_sb3(model: Any, vec_normalize: Any = None) -> Victim:
         return SB3ActorQVictim(model, vec_normalize, stochastic_actor=False)
     raise SpaceNotSupportedError(
         f"`model` is a {type(model).__name__} with policy {type(policy).__name__}: from_sb3 serves DQN, PPO, A2C, SAC "
-        "and TD3 (and their subclasses); wrap other networks in TorchVictim",
+        "and TD3 (and their subclasses) and RadDRNUtility; wrap other networks in TorchVictim",
         "model",
     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -14,7 +15,9 @@ from stable_baselines3.common.logger import configure
 import rad_wrappers as rw
 import rad_wrappers.envs as E
 from rad_wrappers import error
+from rad_wrappers.evaluate import algorithms, evaluate, load_model
 from rad_wrappers.sb3 import PolicyChoice, RadDRN, RadDRNUtility, RegretCnnPolicy, RegretMlpPolicy, RegretMultiInputPolicy
+from rad_wrappers.victims import UtilityVictim, from_sb3
 
 th.set_num_threads(1)
 GAMMA = 0.99
@@ -191,6 +194,37 @@ def test_rad_drn_utility_chooses_between_the_two_policies(drn: RadDRN, dqn: DQN,
         assert np.array_equal(loaded.predict(obs)[0], actions)
         assert np.array_equal(loaded.choose(obs), util.choose(obs))
     loaded.learn(n_episodes=5, reset_num_timesteps=False)
+
+
+def test_rad_drn_utility_as_a_victim_under_rad_eval(drn: RadDRN, dqn: DQN, tmp_path: pathlib.Path) -> None:
+    road = _road().unwrapped
+    eps = road.design_eps
+    oracle = rw.oracles.CallableOracle(road.reward_of, exact=True)
+    # beta = 0: the chooser maximises the value alone, and picks the DQN on some cells, RAD-DRN on others.
+    env = RadDRNUtility.wrap(_road(), oracle, eps, k=10, beta=0.0, mode="sign", seed=SEED)
+    util = RadDRNUtility(dqn, drn, env, n_episodes=300, seed=SEED).learn()
+    lanes, cols = np.indices((road.lanes, road.columns))
+    obs = road.centre(lanes.reshape(-1), cols.reshape(-1))
+    victim = from_sb3(util)
+    assert isinstance(victim, UtilityVictim) and victim.kind == "q"
+    # Per row the scores are the chosen model's: Q of the DQN (choice 0) or −δ of the RAD-DRN (choice 1).
+    picks = util.choose(obs)
+    assert (picks == 0).any() and (picks == 1).any()
+    with th.no_grad():
+        scores = victim.scores(victim.tensor(obs)).numpy()
+        q = dqn.q_net(th.as_tensor(obs, dtype=th.float32)).numpy()
+    np.testing.assert_allclose(scores[picks == 0], q[picks == 0], rtol=1e-6)
+    np.testing.assert_allclose(scores[picks == 1], -drn.q_regret(obs)[picks == 1], rtol=1e-5, atol=1e-6)
+    assert np.array_equal(victim.act(obs), util.predict(obs)[0])
+    # rad eval loads the saved utility by --algo rad-drn-util and attacks it; the adapter acts as the model.
+    assert "rad-drn-util" in algorithms()
+    util.save(tmp_path / "util")
+    model = load_model(str(tmp_path / "util.zip"), "rad-drn-util")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        result = evaluate(model, E.RISKY_PATH_ID, attack="pgd", eps=eps, episodes=3, seed=0, algo="rad-drn-util")
+    assert result.summary["attacks"] == result.summary["steps"] > 0
+    assert result.config["algo"] == "rad-drn-util"
 
 
 def test_utility_requires_the_utility_env(drn: RadDRN, dqn: DQN) -> None:

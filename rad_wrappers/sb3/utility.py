@@ -224,6 +224,16 @@ class RadDRNUtility:
         return float(wrapper.beta) if wrapper is not None else float("nan")
 
     @property
+    def observation_space(self) -> spaces.Space[Any]:
+        """The base env's observation space (the base models')."""
+        return self.value_model.observation_space
+
+    @property
+    def action_space(self) -> spaces.Space[Any]:
+        """The base env's action space: :meth:`predict` returns base-env actions."""
+        return self.value_model.action_space
+
+    @property
     def n_episodes(self) -> int:
         """The training budget in episodes."""
         return self.chooser.n_episodes
