@@ -1,10 +1,11 @@
 """The defenses against their vanilla baselines, unperturbed and under attack (docs/results.md).
 
-    python -m rad_wrappers.bench.defense_results --task highway --timesteps 5000 --episodes 10 --out runs/defense
+    python -m rad_wrappers.bench.defense_results --task highway --timesteps 4000 --episodes 10 --out runs/defense
     python -m rad_wrappers.bench.defense_results --task hopper --timesteps 100000 --episodes 5 --out runs/defense
 
-``highway``: DQN against RAD-DRN on highway-fast-v0 (attacks every t_adv = 2 steps, the paper's
-protocol). ``hopper``: PPO against RAD-PPO on Hopper-v5 (every step). Each model is trained with
+``highway``: DQN against RAD-DRN and RAD-DRN with the conservatism trick (``rad-drn-util``, a
+chooser over the two trained models, 500 episodes by the recipe) on highway-fast-v0 (attacks every
+t_adv = 2 steps, the paper's protocol). ``hopper``: PPO against RAD-PPO on Hopper-v5 (every step). Each model is trained with
 ``rad train``'s recipes (resumable: a finished run in ``--out`` is reused), then evaluated with
 ``rad eval``'s protocol (seeded episodes, the attack interval shifted by one between episodes).
 Prints a markdown table.
@@ -20,7 +21,7 @@ from rad_wrappers.evaluate import evaluate, load_model
 from rad_wrappers.train import TrainConfig, load_recipe, train
 
 TASKS: dict[str, dict[str, Any]] = {
-    "highway": {"env": "highway-fast-v0", "algos": ("dqn", "rad-drn"), "t_adv": 2,
+    "highway": {"env": "highway-fast-v0", "algos": ("dqn", "rad-drn", "rad-drn-util"), "t_adv": 2,
                 "attacks": ("none", "random", "fgsm", "pgd", "mad"), "eps": (0.05, 0.1)},
     "hopper": {"env": "Hopper-v5", "algos": ("ppo", "rad-ppo"), "t_adv": 1,
                "attacks": ("none", "random", "pgd", "mad"), "eps": (0.025, 0.075)},
@@ -31,16 +32,20 @@ def _trained(task: dict[str, Any], algo: str, timesteps: int, seed: int, out: pa
     run = out / f"{task['env']}-{algo}-{timesteps}-s{seed}"
     final = run / "final.zip"
     if not final.is_file():
-        cfg = TrainConfig(algo, task["env"], timesteps, seed, str(run), load_recipe(task["env"], algo), checkpoint_freq=max(1000, timesteps // 10))
+        bases: dict[str, str] = {}
+        if algo == "rad-drn-util":
+            # The conservatism trick chooses between the task's DQN and RAD-DRN (trained first, same budget).
+            bases = {"value_model": str(_trained(task, "dqn", timesteps, seed, out)), "regret_model": str(_trained(task, "rad-drn", timesteps, seed, out))}
+        cfg = TrainConfig(algo, task["env"], timesteps, seed, str(run), load_recipe(task["env"], algo), checkpoint_freq=max(1000, timesteps // 10), **bases)
         train(cfg, resume=(run / "config.json").is_file(), progress=False)
     return final
 
 
-def run(task_name: str, timesteps: int, episodes: int, seed: int, out: str) -> list[dict[str, Any]]:
-    """Trains (or reuses) both models of the task and evaluates them; one row per evaluation."""
+def run(task_name: str, timesteps: int, episodes: int, seed: int, out: str, algos: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
+    """Trains (or reuses) the task's models (``algos``, default all of the task's) and evaluates them; one row per evaluation."""
     task = TASKS[task_name]
     rows = []
-    for algo in task["algos"]:
+    for algo in algos or task["algos"]:
         path = _trained(task, algo, timesteps, seed, pathlib.Path(out))
         model = load_model(str(path), algo)
         for attack in task["attacks"]:
@@ -60,8 +65,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--episodes", type=int, default=10, help="evaluation episodes per attack")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/defense", help="where the trained models are kept")
+    p.add_argument("--algos", nargs="+", default=None, help="a subset of the task's models (highway: dqn rad-drn rad-drn-util; hopper: ppo rad-ppo)")
     args = p.parse_args(argv)
-    rows = run(args.task, args.timesteps, args.episodes, args.seed, args.out)
+    if args.algos is not None:
+        unknown = sorted(set(args.algos) - set(TASKS[args.task]["algos"]))
+        if unknown:
+            p.error(f"--algos {' '.join(unknown)}: the {args.task} task has {' '.join(TASKS[args.task]['algos'])}")
+    rows = run(args.task, args.timesteps, args.episodes, args.seed, args.out, tuple(args.algos) if args.algos else None)
     task = TASKS[args.task]
     print(f"\n{task['env']}, {args.timesteps} training steps per model (seed {args.seed}), {args.episodes} episodes per row, "
           f"attacks every {task['t_adv']} step(s), L∞\n")  # fmt: skip
