@@ -38,6 +38,7 @@ test-rust:
 
 test-py: build
 	$(PY) -m mypy.stubtest rad_wrappers._core
+	$(PY) -m mypy rad_wrappers
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 test: test-rust test-py

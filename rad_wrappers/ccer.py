@@ -14,7 +14,7 @@ regret is never negative, even where the oracle's errors would say otherwise.
 from __future__ import annotations
 
 import numbers
-from typing import Any, SupportsFloat
+from typing import Any, SupportsFloat, cast
 
 import gymnasium as gym
 import numpy as np
@@ -56,6 +56,13 @@ class RegretSignal:
             in one Rust call (same numbers as the general path, less overhead).
     """
 
+    oracle: RewardOracle
+    sampler: NeighbourhoodSampler
+    base_seed: int
+    reward_source: str
+    update_oracle: bool
+    _fused: _core.LocomotionRewardKernel | _core.HighwayRewardKernel | None
+
     def __init__(
         self,
         observation_space: gym.Space[Any],
@@ -93,6 +100,7 @@ class RegretSignal:
 
     def _fused_step(self, flat: np.ndarray, actions: Any, env_rewards: Any) -> dict[str, np.ndarray]:
         """Sampling, scoring and reduction in one Rust call (analytic oracles)."""
+        assert self._fused is not None  # only called on the fused path
         acts = np.asarray(actions, dtype=np.float64).reshape(flat.shape[0], -1)
         env_r = np.asarray(env_rewards, dtype=np.float64).reshape(flat.shape[0]) if self.reward_source == "env" else None
         regret, nb_min, observed = _core.ccer_step(self.sampler._kernel, self._fused, flat, acts, env_r)
@@ -288,7 +296,7 @@ class CCERReward(_RegretOutput, gym.Wrapper[ObsType, ActType, ObsType, ActType],
         if signal._fused is not None and type(last) is np.ndarray and last.dtype == signal.sampler.dtype:
             # One Rust call: sample, score, reduce (analytic oracles; nothing to learn).
             env_r = reward if signal.reward_source == "env" else None
-            regret, nb_min, _ = _core.ccer_step_one(signal.sampler._kernel, signal._fused, last, action, env_r)
+            regret, nb_min, _ = _core.ccer_step_one(signal.sampler._kernel, signal._fused, last, cast(Any, action), env_r)
         else:
             out = signal.compute(self._batch(last), np.asarray(action)[None], np.asarray([reward]))
             regret, nb_min = float(out["ccer_regret"][0]), float(out["neighbour_reward_min"][0])
@@ -358,7 +366,7 @@ class VectorCCERReward(_RegretOutput, VectorWrapper, gym.utils.RecordConstructor
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None) -> tuple[ObsType, dict[str, Any]]:
         """Resets the members; a seeded reset also restarts the neighbourhood streams."""
-        obs, info = self.env.reset(seed=seed, options=options)
+        obs, info = self.env.reset(seed=seed, options=options)  # type: ignore[arg-type]  # gymnasium's VectorEnv.reset annotates int | None; the vector envs take a list of seeds too
         if seed is not None:
             first = seed if isinstance(seed, int) else int(seed[0] if seed[0] is not None else 0)
             self.signal.reseed(first)
@@ -366,7 +374,7 @@ class VectorCCERReward(_RegretOutput, VectorWrapper, gym.utils.RecordConstructor
         self._resetting[:] = False
         return obs, info
 
-    def step(self, actions: ActType) -> tuple[ObsType, ArrayType, ArrayType, ArrayType, dict[str, Any]]:
+    def step(self, actions: ActType) -> tuple[ObsType, np.ndarray, ArrayType, ArrayType, dict[str, Any]]:
         """Steps all members; one neighbourhood draw and one oracle call for the batch."""
         if self._last_obs is None:
             raise gym.error.ResetNeeded("call reset() before step() on a VectorCCERReward env")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numbers
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from gymnasium import spaces
@@ -76,6 +76,20 @@ class NeighbourhoodSampler:
         ((4, 3), True)
     """
 
+    flattened: bool
+    observation_space: spaces.Space[Any]
+    box: spaces.Box
+    dim: int
+    dtype: np.dtype[Any]
+    eps: np.ndarray
+    k: int
+    norm: str
+    mode: str
+    include_centre: bool
+    seed: int
+    _shape: tuple[int, ...]
+    _kernel: _core.NeighbourhoodKernel
+
     def __init__(
         self,
         observation_space: spaces.Space[Any],
@@ -143,9 +157,9 @@ class NeighbourhoodSampler:
         """``obs`` as a ``[N, D]`` array of the space's dtype, and whether it was a single observation."""
         if self.flattened:
             if isinstance(obs, (dict, tuple)):
-                return spaces.flatten(self.observation_space, obs).astype(self.dtype, copy=False)[None], True
+                return cast(np.ndarray, spaces.flatten(self.observation_space, obs)).astype(self.dtype, copy=False)[None], True
             if isinstance(obs, list) and obs and isinstance(obs[0], (dict, tuple)):
-                return np.stack([spaces.flatten(self.observation_space, o) for o in obs]).astype(self.dtype, copy=False), False
+                return np.stack([cast(np.ndarray, spaces.flatten(self.observation_space, o)) for o in obs]).astype(self.dtype, copy=False), False
         arr = np.asarray(obs)
         if arr.dtype.kind not in "fiub":
             raise DtypeError(f"`obs` has dtype {arr.dtype}: pass numeric observations of dtype {self.dtype}", "obs")

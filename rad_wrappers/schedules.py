@@ -114,6 +114,9 @@ class Bernoulli(Schedule):
         True
     """
 
+    p: float
+    seed: int
+
     def __init__(self, p: float, seed: int | None = None) -> None:
         if isinstance(p, bool) or not isinstance(p, numbers.Real) or not 0.0 <= float(p) <= 1.0:
             raise InvalidArgumentError(f"`p` must be a probability in [0, 1], got {p!r}", "p")

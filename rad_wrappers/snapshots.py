@@ -56,7 +56,7 @@ from __future__ import annotations
 import copy
 from collections import deque
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -169,7 +169,7 @@ def family_of(env: gym.Env[Any, Any]) -> str:
 
 def _rng_state(u: Any) -> dict[str, Any] | None:
     gen = getattr(u, "_np_random", None)
-    return copy.deepcopy(gen.bit_generator.state) if isinstance(gen, np.random.Generator) else None
+    return cast(dict[str, Any], copy.deepcopy(gen.bit_generator.state)) if isinstance(gen, np.random.Generator) else None
 
 
 def _transplant(live: Any, saved_copy: Any) -> None:
@@ -252,7 +252,7 @@ def snapshot(env: gym.Env[Any, Any], last_action: Any = None) -> Snapshot:
     Raises:
         SnapshotError: the env is of the generic family and a deep copy of it is not exact.
     """
-    u = env.unwrapped
+    u: Any = env.unwrapped  # family-specific attributes (model/data, ale) are dispatched on family_of
     family = family_of(env)
     if family == "mujoco":
         import mujoco
@@ -293,7 +293,7 @@ def restore(env: gym.Env[Any, Any], snap: Snapshot) -> None:
     if not isinstance(snap, Snapshot):
         raise SnapshotError(f"`snap` must be a Snapshot from rad_wrappers.snapshots.snapshot, got {type(snap).__name__}", "snap")
     wrappers = _wrappers(env)
-    u = env.unwrapped
+    u: Any = env.unwrapped  # family-specific attributes (model/data, ale) are dispatched on family_of
     chain = tuple(type(w) for w in wrappers) + (type(u),)
     if chain != snap.chain or family_of(env) != snap.family:
         raise SnapshotError(

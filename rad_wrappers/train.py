@@ -23,7 +23,7 @@ import pathlib
 import re
 import sys
 from dataclasses import asdict, dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 import gymnasium as gym
 import numpy as np
@@ -193,7 +193,8 @@ def _algo_class(algo: str) -> type[BaseAlgorithm]:
         return PPO
     from rad_wrappers.sb3 import RadDRN, RadPPO
 
-    return {"rad-drn": RadDRN, "rad-ppo": RadPPO}[algo]
+    classes: dict[str, type[BaseAlgorithm]] = {"rad-drn": RadDRN, "rad-ppo": RadPPO}
+    return classes[algo]
 
 
 class Checkpoints(BaseCallback):
@@ -229,7 +230,7 @@ class Checkpoints(BaseCallback):
         path = self.directory / f"step_{n}.zip"
         atomic_write(path, lambda tmp: self.model.save(tmp), ".zip")
         if isinstance(self.model, OffPolicyAlgorithm):
-            atomic_write(self.directory / f"replay_{n}.pkl", lambda tmp: self.model.save_replay_buffer(tmp), ".pkl")
+            atomic_write(self.directory / f"replay_{n}.pkl", lambda tmp: cast(OffPolicyAlgorithm, self.model).save_replay_buffer(tmp), ".pkl")
         self._last = n
         for old in sorted(_checkpoints(self.directory))[: -self.keep]:
             old[1].unlink(missing_ok=True)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numbers
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -444,7 +444,8 @@ class UtilityVictim(Victim):
         self.regret_victim = from_sb3(model.regret_model, vec_normalize)
         for name, v in (("value_model", self.value_victim), ("regret_model", self.regret_victim)):
             if not isinstance(v, SB3DQNVictim):
-                raise SpaceNotSupportedError(f"the utility's {name} is a {type(v.model).__name__}: the conservatism trick serves DQN-family models", "model")
+                # from_sb3 returns an _SB3Victim or a UtilityVictim: both keep the model.
+                raise SpaceNotSupportedError(f"the utility's {name} is a {type(cast('_SB3Victim | UtilityVictim', v).model).__name__}: the conservatism trick serves DQN-family models", "model")
         super().__init__(self.value_victim.observation_space, self.value_victim.action_space, "q", vec_normalize, self.value_victim.device)
 
     def choices(self, z: torch.Tensor) -> torch.Tensor:

@@ -8,6 +8,7 @@ import pytest
 
 import rad_wrappers as rw
 from rad_wrappers import error
+from rad_wrappers.seeding import RandomActions
 from testing_env import LinearRewardEnv
 
 
@@ -170,7 +171,7 @@ def test_analytic_oracles_survive_copy_and_pickle(env_id: str) -> None:
     env = gym.make(env_id)
     oracle = rw.oracles.for_env(env)
     obs, _ = env.reset(seed=0)
-    act = np.asarray([env.action_space.sample()])
+    act = np.asarray([RandomActions(env, 0)()])
     want = oracle(np.asarray(obs)[None], act)
     for clone in (copy.deepcopy(oracle), pickle.loads(pickle.dumps(oracle))):
         np.testing.assert_array_equal(clone(np.asarray(obs)[None], act), want)

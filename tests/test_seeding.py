@@ -10,7 +10,7 @@ import gymnasium as gym
 import highway_env  # noqa: F401  (registers the envs)
 import numpy as np
 
-from rad_wrappers._seeding import RandomActions
+from rad_wrappers.seeding import RandomActions
 from rad_wrappers.oracles import HighwayReward, measure_fidelity
 
 

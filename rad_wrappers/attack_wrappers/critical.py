@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 import gymnasium as gym
 import numpy as np
@@ -110,6 +110,14 @@ class CriticalPoint(AttackWrapper[ObsType, ActType], gym.utils.RecordConstructor
         False
     """
 
+    n: int
+    m: int
+    max_sequences: int
+    delta: float
+    damage: Callable[[Rollout, Rollout], float]
+    _plans: int
+    _plan_seed: int
+
     def __init__(
         self,
         env: gym.Env[ObsType, ActType],
@@ -182,8 +190,9 @@ class CriticalPoint(AttackWrapper[ObsType, ActType], gym.utils.RecordConstructor
         self._plans += 1
         if isinstance(space, gym.spaces.Discrete):
             return np.asarray(_core.forced_sequences(int(space.n), self.n, self.max_sequences, self._plan_seed, draw))
-        low = np.asarray(space.low, dtype=np.float64).reshape(-1).tolist()
-        high = np.asarray(space.high, dtype=np.float64).reshape(-1).tolist()
+        box = cast(gym.spaces.Box, space)  # Discrete or Box, checked in __init__
+        low = np.asarray(box.low, dtype=np.float64).reshape(-1).tolist()
+        high = np.asarray(box.high, dtype=np.float64).reshape(-1).tolist()
         return np.asarray(_core.forced_box_sequences(low, high, self.n, self.max_sequences, self._plan_seed, draw))
 
     def search(self, obs: Any, sequences: np.ndarray) -> list[float]:

@@ -204,7 +204,7 @@ class VectorObservationAttack(VectorWrapper, gym.utils.RecordConstructorArgs):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None) -> tuple[ObsType, dict[str, Any]]:
         """Resets the members (all, or ``options["reset_mask"]``); each starts a new episode of the protocol."""
-        obs, infos = self.env.reset(seed=seed, options=options)
+        obs, infos = self.env.reset(seed=seed, options=options)  # type: ignore[arg-type]  # gymnasium's VectorEnv.reset annotates int | None; the vector envs take a list of seeds too
         if seed is not None:
             first = seed if isinstance(seed, int) else int(seed[0] if seed[0] is not None else 0)
             self.attack.reseed(episode_seed(self.seed, first, 1))

@@ -13,7 +13,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from rad_wrappers._seeding import RandomActions
+from rad_wrappers.seeding import RandomActions
 from rad_wrappers.oracles.fidelity import Fidelity, measure_fidelity
 from rad_wrappers.oracles.mujoco import MujocoLocomotionReward
 

@@ -12,7 +12,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from rad_wrappers._seeding import RandomActions
+from rad_wrappers.seeding import RandomActions
 from rad_wrappers.ccer import CCERReward
 from rad_wrappers.oracles.selection import for_env
 

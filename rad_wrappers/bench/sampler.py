@@ -6,6 +6,8 @@ dtype, adds them and clips to the bounds: the straightforward vectorised way.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from gymnasium import spaces
 
@@ -22,7 +24,7 @@ def numpy_linf_uniform(rng: np.random.Generator, obs: np.ndarray, eps: float, k:
     n, d = obs.shape
     if obs.dtype == np.uint8:
         e = int(np.floor(eps * 255))
-        offsets = rng.integers(-e, e + 1, size=(n, k, d), dtype=np.int16)
+        offsets: np.ndarray = rng.integers(-e, e + 1, size=(n, k, d), dtype=np.int16)
         return np.clip(obs[:, None, :].astype(np.int16) + offsets, 0, 255).astype(np.uint8)
     offsets = rng.random((n, k, d), dtype=obs.dtype)
     offsets *= 2 * eps
@@ -40,7 +42,7 @@ def numpy_linf_uniform_into(rng: np.random.Generator, obs: np.ndarray, eps: floa
     return np.clip(out, low, high, out=out)
 
 
-def run() -> list[dict[str, object]]:
+def run() -> list[dict[str, Any]]:
     """Times both at each size; returns one row per size."""
     rows = []
     for n, k, d in SIZES:
@@ -55,7 +57,7 @@ def run() -> list[dict[str, object]]:
         rng = np.random.default_rng(0)
         t_np = per_call(lambda: numpy_linf_uniform(rng, obs, eps, k, low, high))
         t_rs = per_call(lambda: sampler.sample(obs))
-        row: dict[str, object] = {"N": n, "K": k, "D": d, "dtype": np.dtype(dtype).name, "numpy_us": t_np * 1e6, "rad_us": t_rs * 1e6, "speedup": t_np / t_rs}
+        row: dict[str, Any] = {"N": n, "K": k, "D": d, "dtype": np.dtype(dtype).name, "numpy_us": t_np * 1e6, "rad_us": t_rs * 1e6, "speedup": t_np / t_rs}
         if not image:
             # Both sides writing into a buffer reused across calls (no fresh memory per call).
             buf_np, buf_rs = np.empty((n, k, d), dtype), np.empty((n, k, d), dtype)

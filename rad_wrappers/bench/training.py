@@ -35,7 +35,7 @@ def run(steps: int = 8192) -> list[dict[str, Any]]:
         ("RAD-PPO, RadPPO.wrap + MujocoLocomotionReward, K = 10", lambda: RadPPO("MlpPolicy", wrapped, **_KW)),
         ('RAD-PPO, regret_source="qproxy"', lambda: RadPPO("MlpPolicy", gym.make("Hopper-v5"), regret_source="qproxy", **_KW)),
     ]
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name, make in variants:
         rows.append({"variant": name, "steps": steps, "rate": _rate(make(), steps)})
     base = rows[0]["rate"]

@@ -12,7 +12,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from rad_wrappers._seeding import RandomActions
+from rad_wrappers.seeding import RandomActions
 from rad_wrappers.oracles.base import RewardOracle
 
 
@@ -46,7 +46,7 @@ def measure_fidelity(
         env: the env (its reward is the reference).
         oracle: the oracle under test.
         steps: transitions to compare.
-        seed: seeds the env and the random actions (:class:`~rad_wrappers._seeding.RandomActions`).
+        seed: seeds the env and the random actions (:class:`~rad_wrappers.seeding.RandomActions`).
         policy: maps an observation to an action; random actions by default.
     """
     random_action = RandomActions(env, seed)

@@ -404,6 +404,35 @@ class LearnedRewardModel(RewardOracle):
 
     exact = False
 
+    layout: _ObsLayout
+    actions: _ActionEncoder
+    hidden: tuple[int, ...]
+    lr: float
+    buffer_size: int
+    batch_size: int
+    train_every: int
+    gradient_steps: int
+    warmup: int
+    seed: int
+    device: torch.device
+    observation_space: spaces.Space[Any]
+    action_space: spaces.Space[Any]
+    frozen: bool
+    last_loss: float
+    _net: _RewardNet
+    _opt: torch.optim.Adam
+    _rng: np.random.Generator
+    _obs_dtype: np.dtype[Any]
+    _buffer: _RingBuffer
+    _obs_moments: _RunningMoments
+    _reward_moments: _RunningMoments
+    _n_seen: int
+    _n_updates: int
+    _n_calls: int
+    _pixel_low: torch.Tensor
+    _pixel_scale: torch.Tensor
+    _stats: dict[str, Any]
+
     def __init__(
         self,
         observation_space: spaces.Space[Any],
