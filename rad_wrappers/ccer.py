@@ -106,14 +106,26 @@ class RegretSignal:
         regret, nb_min, observed = _core.ccer_step(self.sampler._kernel, self._fused, flat, acts, env_r)
         return {"ccer_regret": regret, "neighbour_reward_min": nb_min, "observed_reward": observed}
 
+    def compute_one(self, observation: Any, action: Any, env_reward: float) -> tuple[float, float]:
+        """``(ccer_regret, neighbour_reward_min)`` of one transition (a single env's step).
+
+        An array observation with a fused oracle takes one Rust call (sample, score, reduce;
+        analytic oracles have nothing to learn); anything else goes through :meth:`compute`.
+        """
+        if self._fused is not None and type(observation) is np.ndarray and observation.dtype == self.sampler.dtype:
+            env_r = env_reward if self.reward_source == "env" else None
+            regret, nb_min, _ = _core.ccer_step_one(self.sampler._kernel, self._fused, observation, cast(Any, action), env_r)
+            return regret, nb_min
+        batch = [observation] if isinstance(observation, (dict, tuple)) else np.asarray(observation)[None]
+        out = self.compute(batch, np.asarray(action)[None], np.asarray([env_reward]))
+        return float(out["ccer_regret"][0]), float(out["neighbour_reward_min"][0])
+
     def reseed(self, reset_seed: int) -> None:
         """Restart the neighbourhood streams for an episode begun with ``reset(seed=reset_seed)``."""
         self.sampler.reseed(_episode_seed(self.base_seed, reset_seed))
 
     def _oracle_view(self, flat: np.ndarray) -> np.ndarray:
-        """Flattened rows ``[M, D]`` in the shape oracles take: the env's own for Box spaces."""
-        if self.sampler.flattened:
-            return flat
+        """Flattened rows ``[M, D]`` in the shape oracles take: the env's own for Box spaces (a flattened Dict/Tuple's is ``(D,)``)."""
         return flat.reshape((flat.shape[0],) + self.sampler.obs_shape)
 
     def compute(
@@ -237,8 +249,8 @@ class CCERReward(_RegretOutput, gym.Wrapper[ObsType, ActType, ObsType, ActType],
         reward_source: where ``R(z_t, a_t)`` comes from: the ``"env"``, the ``"oracle"``, or
             ``"auto"`` (default): the env's reward when ``oracle.exact``, the oracle's otherwise.
             With an approximate oracle, ``env reward − min oracle(neighbours)`` mixes the oracle's
-            own error (on Hopper-v5 ~0.08 mean, against a neighbourhood spread of ~0.01 at
-            eps = 3/255) into the regret; the oracle's own ``R(z_t, a_t)`` cancels it.
+            own error (on Hopper-v5 ~0.08 mean, against a mean regret of 0.029 at eps = 3/255,
+            docs/benchmarks.md) into the regret; the oracle's own ``R(z_t, a_t)`` cancels it.
         update_oracle: feed each real transition to ``oracle.update``; set to ``False`` to
             freeze a learned oracle for evaluation.
 
@@ -292,14 +304,7 @@ class CCERReward(_RegretOutput, gym.Wrapper[ObsType, ActType, ObsType, ActType],
             raise gym.error.ResetNeeded("call reset() before step() on a CCERReward env")
         obs, reward, terminated, truncated, info = self.env.step(action)
         reward = float(reward)
-        signal, last = self.signal, self._last_obs
-        if signal._fused is not None and type(last) is np.ndarray and last.dtype == signal.sampler.dtype:
-            # One Rust call: sample, score, reduce (analytic oracles; nothing to learn).
-            env_r = reward if signal.reward_source == "env" else None
-            regret, nb_min, _ = _core.ccer_step_one(signal.sampler._kernel, signal._fused, last, cast(Any, action), env_r)
-        else:
-            out = signal.compute(self._batch(last), np.asarray(action)[None], np.asarray([reward]))
-            regret, nb_min = float(out["ccer_regret"][0]), float(out["neighbour_reward_min"][0])
+        regret, nb_min = self.signal.compute_one(self._last_obs, action, reward)
         info = dict(info)
         info["env_reward"] = reward
         info["ccer_regret"] = regret
@@ -307,9 +312,6 @@ class CCERReward(_RegretOutput, gym.Wrapper[ObsType, ActType, ObsType, ActType],
         self._last_obs = obs
         new_reward = regret if self.output == "regret" else reward - self.beta * regret
         return obs, new_reward, terminated, truncated, info
-
-    def _batch(self, obs: Any) -> Any:
-        return [obs] if isinstance(obs, (dict, tuple)) else np.asarray(obs)[None]
 
 
 class VectorCCERReward(_RegretOutput, VectorWrapper, gym.utils.RecordConstructorArgs):
@@ -381,7 +383,7 @@ class VectorCCERReward(_RegretOutput, VectorWrapper, gym.utils.RecordConstructor
         obs, rewards, terminated, truncated, infos = self.env.step(actions)
         rewards = np.asarray(rewards, dtype=np.float64)
         last = self._last_obs
-        if isinstance(self.single_observation_space, (gym.spaces.Dict, gym.spaces.Tuple)):
+        if self.sampler.flattened:  # Dict/Tuple members: one observation each
             last = list(iterate(self.observation_space, last))
         out = self.signal.compute(last, np.asarray(actions), rewards, valid=~self._resetting)
         regret = np.where(self._resetting, 0.0, out["ccer_regret"])

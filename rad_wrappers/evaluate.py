@@ -224,9 +224,7 @@ def _build_attack(
 ) -> Any:
     from rad_wrappers.attacks import FGSM, MAD, PGD, PolicyAttack, RandomAttack
 
-    if name == "none":
-        return RandomAttack(eps=eps, norm=norm, seed=seed, **attack_kwargs)
-    if name == "random":
+    if name in ("none", "random"):
         return RandomAttack(eps=eps, norm=norm, seed=seed, **attack_kwargs)
     if name == "fgsm":
         return FGSM(eps=eps, norm=norm, seed=seed, **attack_kwargs)
@@ -252,10 +250,7 @@ def _wrap(
     from rad_wrappers.schedules import Every, Never
 
     if name == "timed":
-        beta, budget = options.get("beta"), options.get("budget")
-        if beta is None and budget is None:
-            budget = 0.25
-        return TimedAttack(env, victim, attack, beta=beta, fraction=budget, seed=seed)
+        return TimedAttack(env, victim, attack, beta=options.get("beta"), fraction=options.get("budget"), seed=seed)
     if name == "critical":
         keys = ("m", "n", "delta", "max_sequences")
         return CriticalPoint(env, victim, attack, seed=seed, **{k: options[k] for k in keys if options.get(k) is not None})
@@ -520,6 +515,8 @@ def evaluate(
         raise UnknownChoiceError(f"unknown norm {norm!r}: choose 'linf' or 'l2'", "norm")
     if budget is not None and beta is not None:
         raise InvalidArgumentError("give at most one of `beta` and `budget` for the timed attack", "beta")
+    if attack == "timed" and beta is None and budget is None:
+        budget = 0.25  # the timed attack's default: the top quarter of steps
     if isinstance(vec_normalize, (str, os.PathLike)):
         vec_normalize = load_vec_normalize(str(vec_normalize))
     from rad_wrappers.victims import from_sb3
@@ -556,8 +553,6 @@ def evaluate(
         "options": {k: v for k, v in options.items() if v is not None},
         "date": datetime.date.today().isoformat(),
     }
-    if attack == "timed" and beta is None and budget is None:
-        config["options"]["budget"] = 0.25
     result = EvalResult(config=config, rows=rows, summary=_summary(rows))
     if out is not None:
         result.write(out)

@@ -87,7 +87,6 @@ class NeighbourhoodSampler:
     mode: str
     include_centre: bool
     seed: int
-    _shape: tuple[int, ...]
     _kernel: _core.NeighbourhoodKernel
 
     def __init__(
@@ -126,12 +125,11 @@ class NeighbourhoodSampler:
         self.mode = mode.lower()
         self.include_centre = bool(include_centre)
         self.seed = resolve_seed(seed)
-        self._shape = self.obs_shape if not self.flattened else (self.dim,)
         low = np.asarray(box.low, dtype=np.float64).reshape(-1)
         high = np.asarray(box.high, dtype=np.float64).reshape(-1)
         self._kernel = _core.NeighbourhoodKernel(
             self.eps.reshape(-1).tolist(), low.tolist(), high.tolist(), self.k, self.norm, self.mode, self.include_centre, self.seed,
-            obs_shape=list(self._shape), dtype=self.dtype.name,
+            obs_shape=list(self.obs_shape), dtype=self.dtype.name,
         )  # fmt: skip
 
     def _check_eps(self, eps: Any) -> np.ndarray:
@@ -168,7 +166,7 @@ class NeighbourhoodSampler:
                 f"`obs` has dtype {arr.dtype} but the space is uint8: pass the raw uint8 pixels (eps is scaled to [0, 255] inside)",
                 "obs",
             )
-        shape = self.obs_shape if not self.flattened else (self.dim,)
+        shape = self.obs_shape  # (dim,) for a flattened Dict/Tuple
         if arr.shape == shape:
             single = True
             arr = arr.reshape(1, self.dim)
@@ -200,12 +198,12 @@ class NeighbourhoodSampler:
             return result
         if out is not None:
             raise DtypeError(
-                f"`obs` must be a C-contiguous {self.dtype} array of shape {self._shape} or [N, *{self._shape}] when `out` is given",
+                f"`obs` must be a C-contiguous {self.dtype} array of shape {self.obs_shape} or [N, *{self.obs_shape}] when `out` is given",
                 "obs",
             )
         flat, single = self.flat_batch(obs)
         out = self._kernel.sample(flat)
-        shape = self.obs_shape if not self.flattened else (self.dim,)
+        shape = self.obs_shape  # (dim,) for a flattened Dict/Tuple
         out = out.reshape((flat.shape[0], self.k) + shape)
         return out[0] if single else out
 

@@ -28,7 +28,7 @@ from typing import Any, Callable, cast
 import gymnasium as gym
 import numpy as np
 import yaml
-from stable_baselines3 import DQN, PPO
+from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.monitor import Monitor
@@ -156,19 +156,19 @@ def make_env(cfg: TrainConfig, rank: int = 0) -> Callable[[], gym.Env[Any, Any]]
             from rad_wrappers.oracles import for_env
 
             oracle = for_env(env, **{"seed": seed, **cfg.recipe.get("oracle", {})})
+        wrap_kwargs: dict[str, Any] = {"k": int(ccer["k"]), "norm": ccer.get("norm", "linf"), "seed": seed}
         if cfg.algo == "rad-drn":
             from rad_wrappers.sb3 import RadDRN
 
-            env = RadDRN.wrap(env, oracle, ccer["eps"], k=int(ccer["k"]), norm=ccer.get("norm", "linf"), seed=seed)
+            env = RadDRN.wrap(env, oracle, ccer["eps"], **wrap_kwargs)
         elif cfg.algo == "rad-ppo":
             from rad_wrappers.sb3 import RadPPO
 
-            env = RadPPO.wrap(env, oracle, ccer["eps"], k=int(ccer["k"]), norm=ccer.get("norm", "linf"), seed=seed)
+            env = RadPPO.wrap(env, oracle, ccer["eps"], **wrap_kwargs)
         elif cfg.algo == "rad-drn-util":
             from rad_wrappers.sb3 import RadDRNUtility
 
-            beta = float(cfg.recipe.get("beta", 1.0))
-            env = RadDRNUtility.wrap(env, oracle, ccer["eps"], k=int(ccer["k"]), beta=beta, norm=ccer.get("norm", "linf"), seed=seed)
+            env = RadDRNUtility.wrap(env, oracle, ccer["eps"], beta=float(cfg.recipe.get("beta", 1.0)), **wrap_kwargs)
         env.action_space.seed(seed)
         return env
 
@@ -187,14 +187,9 @@ def _vec_env(cfg: TrainConfig) -> VecEnv:
 
 
 def _algo_class(algo: str) -> type[BaseAlgorithm]:
-    if algo == "dqn":
-        return DQN
-    if algo == "ppo":
-        return PPO
-    from rad_wrappers.sb3 import RadDRN, RadPPO
+    from rad_wrappers.evaluate import _algo_class as model_class
 
-    classes: dict[str, type[BaseAlgorithm]] = {"rad-drn": RadDRN, "rad-ppo": RadPPO}
-    return classes[algo]
+    return cast(type[BaseAlgorithm], model_class(algo))
 
 
 class Checkpoints(BaseCallback):
@@ -288,12 +283,12 @@ def _train_utility(cfg: TrainConfig, out: pathlib.Path) -> dict[str, Any]:
     value = DQN.load(cfg.value_model, device="cpu")
     regret = RadDRN.load(cfg.regret_model, device="cpu", custom_objects={"require_regret_env": False})
     env = make_env(cfg)()
-    util = RadDRNUtility(value, regret, env, policy=cfg.recipe.get("policy", "MlpPolicy"), n_episodes=int(cfg.recipe.get("n_episodes", 500)),
-                         seed=cfg.seed, policy_kwargs=cfg.recipe.get("kwargs", {}).get("policy_kwargs"),
-                         **{k: v for k, v in cfg.recipe.get("kwargs", {}).items() if k != "policy_kwargs"})  # fmt: skip
-    util.learn(n_episodes=int(cfg.recipe.get("n_episodes", 500)))
+    episodes = int(cfg.recipe.get("n_episodes", 500))
+    util = RadDRNUtility(value, regret, env, policy=cfg.recipe.get("policy", "MlpPolicy"), n_episodes=episodes, seed=cfg.seed,
+                         **cfg.recipe.get("kwargs", {}))  # fmt: skip
+    util.learn()
     atomic_write(out / "final.zip", lambda tmp: util.save(tmp), ".zip")
-    return {"episodes": int(cfg.recipe.get("n_episodes", 500))}
+    return {"episodes": episodes}
 
 
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict[str, Any]:

@@ -147,7 +147,6 @@ def test_pgd_beats_random_noise_of_the_same_size() -> None:
     assert lp.mean() > lr.mean() * 1.02, (lp.mean(), lr.mean())
     assert np.mean(lp >= lr) >= 0.9
     assert pgd.last_info["changed"].sum() >= random.last_info["changed"].sum()
-    # MAD climbs the KL above what noise of its size reaches.
 
 
 @pytest.mark.parametrize("kind", ["gaussian", "logits"])

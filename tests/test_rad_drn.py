@@ -22,8 +22,9 @@ from rad_wrappers.victims import UtilityVictim, from_sb3
 th.set_num_threads(1)
 GAMMA = 0.99
 SEED = 0
-# The budgets below are the measured ones of docs/rad-drn.md: RadDRN matches the exact
-# CCER-optimal policy on all 27 states by ~3.6k steps, DQN the nominal one by ~4.8-8k (seeds 0-2).
+# The budgets below sit above the measured ones of docs/rad-drn.md (6k/12k-step runs, seeds 0-2):
+# RadDRN matches the exact CCER-optimal policy on all 27 states from 2.6-3.2k steps, DQN the
+# nominal one from 3.6-3.8k.
 DRN_STEPS = 5_000
 DQN_STEPS = 8_000
 SHORT_RUN = dict(learning_starts=500, train_freq=1, batch_size=64, target_update_interval=200,

@@ -25,7 +25,9 @@ from typing import Any
 
 import numpy as np
 
+from rad_wrappers.attacks.base import derive_seed
 from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError
+from rad_wrappers.neighbourhood import resolve_seed
 from rad_wrappers.schedules import Every, Schedule
 
 __all__ = ["AttackStep", "check_components", "episode_seed"]
@@ -33,8 +35,7 @@ __all__ = ["AttackStep", "check_components", "episode_seed"]
 
 def episode_seed(seed: int, reset_seed: int, tag: int = 0) -> int:
     """The attack's seed for an episode begun with ``reset(seed=reset_seed)``."""
-    state = np.random.SeedSequence([seed, reset_seed, tag]).generate_state(2, dtype=np.uint32)
-    return int(state[0]) << 32 | int(state[1])
+    return derive_seed(seed, reset_seed, tag)
 
 
 def check_components(observation_space: Any, victim: Any, attack: Any, schedule: Any = None, targeted: bool = False) -> Schedule:
@@ -70,6 +71,20 @@ def check_components(observation_space: Any, victim: Any, attack: Any, schedule:
             f"`schedule` is a {type(schedule).__name__}: pass a rad_wrappers.schedules Schedule such as Every(2)", "schedule"
         )
     return schedule
+
+
+def set_up(
+    observation_space: Any, victim: Any, attack: Any, seed: int | None, schedule: Any = None, targeted: bool = False
+) -> tuple[Schedule, int, AttackStep]:
+    """The set-up every attack wrapper shares: checks the components (:func:`check_components`),
+    resolves ``seed``, reseeds the attack for the first episode and builds its :class:`AttackStep`.
+
+    Returns ``(schedule, seed, step)``.
+    """
+    schedule = check_components(observation_space, victim, attack, schedule, targeted)
+    seed = resolve_seed(seed)
+    attack.reseed(episode_seed(seed, 0, 1))
+    return schedule, seed, AttackStep(victim, attack)
 
 
 class AttackStep:
@@ -110,22 +125,16 @@ class AttackStep:
         rows = np.flatnonzero(mask)
         clean = obs[rows]
         tgt = None if target is None else np.asarray(target)[rows]
-        perturbed = np.asarray(self.attack.perturb(self.victim, clean, target=tgt) if tgt is not None else self.attack.perturb(self.victim, clean))
+        perturbed = np.asarray(self.attack.perturb(self.victim, clean, target=tgt))
         perturbed = perturbed.reshape(clean.shape).astype(obs.dtype, copy=False)
         out[rows] = perturbed
         record["norm"][rows] = self.norms(clean, perturbed)
-        info = getattr(self.attack, "last_info", {}) or {}
-        changed = info.get("changed")
-        if changed is None or np.asarray(changed).shape != (len(rows),):
-            a_clean, a_pert = self.victim.act(clean), self.victim.act(perturbed)
-            changed = a_clean != a_pert if a_clean.ndim == 1 else np.any(a_clean != a_pert, axis=-1)
-        record["action_changed"][rows] = np.asarray(changed, dtype=bool)
+        # Attack.perturb (the only kind check_components admits) always reports "changed" [N],
+        # and "success" [N] for a targeted call.
+        info = self.attack.last_info
+        record["action_changed"][rows] = np.asarray(info["changed"], dtype=bool)
         if tgt is not None:
-            success = info.get("success")
-            if success is None or np.asarray(success).shape != (len(rows),):
-                a_pert = self.victim.act(perturbed)
-                success = a_pert == tgt if a_pert.ndim == 1 else np.all(a_pert == tgt, axis=-1)
-            record["success"][rows] = np.asarray(success, dtype=bool)
+            record["success"][rows] = np.asarray(info["success"], dtype=bool)
         return out, record
 
     @staticmethod

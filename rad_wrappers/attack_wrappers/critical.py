@@ -176,7 +176,7 @@ class CriticalPoint(AttackWrapper[ObsType, ActType], gym.utils.RecordConstructor
             best = _core.critical_choice(damages, self.delta)
             extra = {"planned": True, "damage": float(max(damages))}
             if best is not None:
-                self._plan = [sequences[best][k] for k in range(self.n)]
+                self._plan = list(sequences[best])
         if self._plan:
             return True, self._action(self._plan.pop(0)), extra
         return False, None, extra

@@ -13,7 +13,7 @@ from gymnasium.core import ActType, ObsType
 from gymnasium.vector import VectorEnv, VectorWrapper
 from gymnasium.vector.vector_env import ArrayType, AutoresetMode
 
-from rad_wrappers.attack_wrappers.base import AttackStep, check_components, episode_seed
+from rad_wrappers.attack_wrappers.base import AttackStep, episode_seed, set_up
 from rad_wrappers.neighbourhood import resolve_seed
 from rad_wrappers.schedules import Schedule
 
@@ -34,12 +34,9 @@ class AttackWrapper(gym.Wrapper[ObsType, ActType, ObsType, ActType]):
         self, env: gym.Env[ObsType, ActType], victim: Any, attack: Any, seed: int | None, targeted: bool, schedule: Schedule | None = None
     ) -> None:
         gym.Wrapper.__init__(self, env)
-        self.schedule = check_components(env.observation_space, victim, attack, schedule, targeted)
+        self.schedule, self.seed, self._perturb = set_up(env.observation_space, victim, attack, seed, schedule, targeted)
         self.victim = victim
         self.attack = attack
-        self.seed = resolve_seed(seed)
-        self.attack.reseed(episode_seed(self.seed, 0, 1))
-        self._perturb = AttackStep(victim, attack)
         self._targeted = bool(targeted)
         self.episode = -1
         self.step_index = 0
@@ -183,12 +180,9 @@ class VectorObservationAttack(VectorWrapper, gym.utils.RecordConstructorArgs):
         seed = resolve_seed(seed)
         gym.utils.RecordConstructorArgs.__init__(self, victim=victim, attack=attack, schedule=schedule, seed=seed)
         VectorWrapper.__init__(self, env)
-        self.schedule = check_components(env.single_observation_space, victim, attack, schedule)
+        self.schedule, self.seed, self._perturb = set_up(env.single_observation_space, victim, attack, seed, schedule)
         self.victim = victim
         self.attack = attack
-        self.seed = seed
-        self.attack.reseed(episode_seed(seed, 0, 1))
-        self._perturb = AttackStep(victim, attack)
         self._autoreset_mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         self.episodes = np.zeros(self.num_envs, dtype=np.int64)
         self.steps = np.zeros(self.num_envs, dtype=np.int64)
@@ -197,10 +191,10 @@ class VectorObservationAttack(VectorWrapper, gym.utils.RecordConstructorArgs):
         self._started = False
 
     def _new_episodes(self, members: np.ndarray) -> None:
-        for i in np.flatnonzero(members):
-            self.episodes[i] = self.next_episode
-            self.steps[i] = 0
-            self.next_episode += 1
+        rows = np.flatnonzero(members)
+        self.episodes[rows] = self.next_episode + np.arange(rows.size)
+        self.steps[rows] = 0
+        self.next_episode += int(rows.size)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None) -> tuple[ObsType, dict[str, Any]]:
         """Resets the members (all, or ``options["reset_mask"]``); each starts a new episode of the protocol."""

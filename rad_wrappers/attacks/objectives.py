@@ -14,7 +14,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 import torch.nn.functional as F
@@ -33,12 +33,22 @@ class Clean:
     z: torch.Tensor
     scores: torch.Tensor
     actions: torch.Tensor
+    _q_all: torch.Tensor | None = field(default=None, init=False, repr=False, compare=False)
 
     @classmethod
     def of(cls, victim: Victim, z: torch.Tensor) -> Clean:
         with torch.no_grad():
             scores = victim.scores(z)
             return cls(z, scores, victim.actions_of_scores(scores))
+
+    def q_all(self, victim: Victim) -> torch.Tensor:
+        """``Q(s, a)`` of every action of a discrete Q critic, ``[N, A]``: computed on first use, then kept."""
+        if self._q_all is None:
+            n_actions = int(victim.action_space.n)  # type: ignore[attr-defined]
+            with torch.no_grad():
+                rows = [victim.value(self.z, torch.full((self.z.shape[0],), a, dtype=torch.long)) for a in range(n_actions)]
+                self._q_all = torch.stack(rows, dim=1)
+        return self._q_all
 
 
 def discrete_logits(victim: Victim, scores: torch.Tensor) -> torch.Tensor:
@@ -60,12 +70,8 @@ def critic_drop(victim: Victim, z: torch.Tensor, clean: Clean) -> torch.Tensor:
     if critic == "q" and not victim.discrete:
         return -victim.value(clean.z, actions=victim.scores(z))
     if critic == "q":
-        n_actions = int(victim.action_space.n)  # type: ignore[attr-defined]
-        with torch.no_grad():
-            rows = [victim.value(clean.z, torch.full((z.shape[0],), a, dtype=torch.long)) for a in range(n_actions)]
-            q_clean = torch.stack(rows, dim=1)
         pi = torch.softmax(discrete_logits(victim, victim.scores(z)), dim=-1)
-        return -(pi * q_clean).sum(dim=-1)
+        return -(pi * clean.q_all(victim)).sum(dim=-1)
     raise SpaceNotSupportedError(
         f"objective 'critic' needs a victim with a critic, and {victim!r} has none: use objective='action', "
         "or give TorchVictim a value_fn",

@@ -18,7 +18,6 @@ import dataclasses
 import datetime
 import json
 import os
-import pickle
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -104,9 +103,9 @@ def train(args: Args) -> tuple[Any, Any, dict[str, Any]]:
         with open(record_path) as f:
             record = json.load(f)
         if record.get("total_timesteps") == args.total_timesteps and record.get("seed") == args.seed:
-            with open(norm_path, "rb") as f:
-                vec_normalize = pickle.load(f)
-            return PPO.load(model_path, device="cpu"), vec_normalize, record
+            from rad_wrappers.evaluate import load_model, load_vec_normalize
+
+            return load_model(model_path, "ppo"), load_vec_normalize(norm_path), record
     venv = VecNormalize(DummyVecEnv([lambda: Monitor(gym.make(ENV_ID))]), norm_obs=True, norm_reward=True)
     venv.seed(args.seed)
     model = PPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0)

@@ -7,7 +7,7 @@ from typing import Callable
 
 
 def per_call(fn: Callable[[], object], min_time: float = 0.2, repeats: int = 7) -> float:
-    """Fastest of ``repeats`` rounds (the least disturbed by other work) of the mean seconds per call; each round lasts about ``min_time``."""
+    """Fastest of ``repeats`` rounds (the least disturbed by other work) of the mean seconds per call; each round lasts about ``min_time / 4``."""
     fn()
     n = 1
     while True:

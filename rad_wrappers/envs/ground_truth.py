@@ -57,6 +57,7 @@ __all__ = [
 ]
 
 N_ACTIONS = 3
+_ALL_ACTIONS = np.arange(N_ACTIONS)
 
 
 def _road(env: Any) -> RiskyPathEnv:
@@ -111,10 +112,8 @@ def _ball_ranges(road: RiskyPathEnv, eps: Any) -> tuple[np.ndarray, np.ndarray, 
     return lane_lo, lane_hi, col_lo, col_hi
 
 
-def neighbour_min_table(env: Any, eps: Any) -> np.ndarray:
-    """``min_{s∈N(z)} R(s, a)`` over the whole L∞ ball (exact), ``[lanes, columns, 3]``."""
-    road = _road(env)
-    rewards = reward_table(road)
+def _neighbour_min(road: RiskyPathEnv, rewards: np.ndarray, eps: Any) -> np.ndarray:
+    """``min_{s∈N(z)} R(s, a)`` per cell and action, given ``rewards`` = :func:`reward_table`."""
     lane_lo, lane_hi, col_lo, col_hi = _ball_ranges(road, eps)
     out = np.empty_like(rewards)
     for lane in range(road.lanes):
@@ -124,34 +123,61 @@ def neighbour_min_table(env: Any, eps: Any) -> np.ndarray:
     return out
 
 
+def neighbour_min_table(env: Any, eps: Any) -> np.ndarray:
+    """``min_{s∈N(z)} R(s, a)`` over the whole L∞ ball (exact), ``[lanes, columns, 3]``."""
+    road = _road(env)
+    return _neighbour_min(road, reward_table(road), eps)
+
+
 def regret_table(env: Any, eps: Any) -> np.ndarray:
     """The per-step CCER regret ``R(z, a) − min_{s∈N(z)} R(s, a)``, ``[lanes, columns, 3]``, >= 0."""
-    return reward_table(env) - neighbour_min_table(env, eps)
+    road = _road(env)
+    rewards = reward_table(road)
+    return rewards - _neighbour_min(road, rewards, eps)
 
 
-def _backward(road: RiskyPathEnv, step_value: np.ndarray, gamma: float, best: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
-    """``q(z, a) = step_value(z, a) + γ·best_a' q(z', a')`` by backward induction over columns."""
-    q = np.zeros_like(step_value)
-    lanes, cols, acts = _cells_and_actions(road)
-    nxt_lane, nxt_col = road.next_cells(lanes, cols, acts)
+def _backward(
+    road: RiskyPathEnv,
+    step_value: np.ndarray,
+    gamma: float,
+    acts: np.ndarray,
+    cont: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+) -> np.ndarray:
+    """``q(z, k) = step_value(z, k) + γ·cont(q, z')`` by backward induction over the columns.
+
+    ``z'`` is the cell entered from ``z`` with action ``acts[..., k]`` (``acts`` broadcasts to
+    ``step_value``'s shape ``[lanes, columns, K]``); ``cont(q, next_lanes, next_cols)`` is the
+    value of continuing from those cells (``[lanes, K]``), 0 past a terminal one. Cells where the
+    agent never acts hold 0.
+    """
+    lanes, cols = np.indices((road.lanes, road.columns))
+    nxt_lane, nxt_col = road.next_cells(lanes[..., None], cols[..., None], acts)
     terminal_next = road.is_terminal(nxt_lane, nxt_col)
-    acting = road.decision_cells()
+    q = np.zeros_like(step_value)
     for col in range(road.columns - 2, -1, -1):
-        cont = best(q[nxt_lane[:, col], nxt_col[:, col]])  # [lanes, actions]
-        q[:, col] = step_value[:, col] + gamma * np.where(terminal_next[:, col], 0.0, cont)
-    return np.where(acting[..., None], q, 0.0)
+        nl, nc = nxt_lane[:, col], nxt_col[:, col]
+        q[:, col] = step_value[:, col] + gamma * np.where(terminal_next[:, col], 0.0, cont(q, nl, nc))
+    return np.where(road.decision_cells()[..., None], q, 0.0)
+
+
+def _min_next(q: np.ndarray, next_lanes: np.ndarray, next_cols: np.ndarray) -> np.ndarray:
+    return q[next_lanes, next_cols].min(axis=-1)
+
+
+def _max_next(q: np.ndarray, next_lanes: np.ndarray, next_cols: np.ndarray) -> np.ndarray:
+    return q[next_lanes, next_cols].max(axis=-1)
 
 
 def ccer_q(env: Any, eps: Any, gamma: float = 0.99) -> np.ndarray:
     """The CCER q-regret ``δ(z, a) = regret(z, a) + γ·min_a' δ(z', a')``, ``[lanes, columns, 3]``."""
     road = _road(env)
-    return _backward(road, regret_table(road, eps), _check_gamma(gamma), lambda q: q.min(axis=-1))
+    return _backward(road, regret_table(road, eps), _check_gamma(gamma), _ALL_ACTIONS, _min_next)
 
 
 def nominal_q(env: Any, gamma: float = 0.99) -> np.ndarray:
     """The action value ``Q(z, a) = R(z, a) + γ·max_a' Q(z', a')``, ``[lanes, columns, 3]``."""
     road = _road(env)
-    return _backward(road, reward_table(road), _check_gamma(gamma), lambda q: q.max(axis=-1))
+    return _backward(road, reward_table(road), _check_gamma(gamma), _ALL_ACTIONS, _max_next)
 
 
 def optimal_actions(q: np.ndarray, minimise: bool, atol: float = 1e-9) -> np.ndarray:
@@ -226,15 +252,13 @@ def _action_probs(road: RiskyPathEnv, policy: Any) -> np.ndarray:
 
 
 def _evaluate(road: RiskyPathEnv, policy: Any, step_value: np.ndarray, gamma: float) -> np.ndarray:
+    """``v^π(z) = Σ_a π(a|z)·q^π(z, a)`` with ``q^π(z, a) = step_value(z, a) + γ·v^π(z')``."""
     probs = _action_probs(road, policy)
-    lanes, cols, acts = _cells_and_actions(road)
-    nxt_lane, nxt_col = road.next_cells(lanes, cols, acts)
-    terminal_next = road.is_terminal(nxt_lane, nxt_col)
-    v = np.zeros((road.lanes, road.columns))
-    for col in range(road.columns - 2, -1, -1):
-        cont = np.where(terminal_next[:, col], 0.0, v[nxt_lane[:, col], nxt_col[:, col]])
-        v[:, col] = (probs[:, col] * (step_value[:, col] + gamma * cont)).sum(axis=-1)
-    return np.where(road.decision_cells(), v, 0.0)
+
+    def expected_next(q: np.ndarray, next_lanes: np.ndarray, next_cols: np.ndarray) -> np.ndarray:
+        return (probs[next_lanes, next_cols] * q[next_lanes, next_cols]).sum(axis=-1)
+
+    return (probs * _backward(road, step_value, gamma, _ALL_ACTIONS, expected_next)).sum(axis=-1)
 
 
 def policy_ccer(env: Any, policy: Any, eps: Any, gamma: float = 0.99) -> np.ndarray:
@@ -281,15 +305,8 @@ def utility_q(
     _action_probs(road, choices[..., 0])
     _action_probs(road, choices[..., 1])
     utility = reward_table(road) - float(beta) * regret_table(road, eps)
-    lanes, cols = np.indices((road.lanes, road.columns))
     step_u = np.take_along_axis(utility, choices, axis=-1)
-    nxt_lane, nxt_col = road.next_cells(lanes[..., None], cols[..., None], choices)
-    terminal_next = road.is_terminal(nxt_lane, nxt_col)
-    u = np.zeros((road.lanes, road.columns, 2))
-    for col in range(road.columns - 2, -1, -1):
-        cont = u[nxt_lane[:, col], nxt_col[:, col]].max(axis=-1)
-        u[:, col] = step_u[:, col] + gamma * np.where(terminal_next[:, col], 0.0, cont)
-    return np.where(road.decision_cells()[..., None], u, 0.0)
+    return _backward(road, step_u, gamma, choices, _max_next)
 
 
 def at_start(env: Any, per_cell: np.ndarray) -> float:
@@ -336,7 +353,7 @@ def miss_probability(env: Any, eps: Any, k: int = 10, mode: str = "sign") -> np.
     px = _coordinate_probs(road.columns, float(ex), mode)  # [centre col, col]
     py = _coordinate_probs(road.lanes, float(ey), mode)  # [centre lane, lane]
     rewards = reward_table(road)
-    exact = neighbour_min_table(road, eps)
+    exact = _neighbour_min(road, rewards, eps)
     attains = rewards[None, None] <= exact[:, :, None, None] + 1e-12  # [lane, col, lane', col', a]
     hit = np.einsum("ip,jq,ijpqa->ija", py, px, attains.astype(np.float64))
     centre_hits = rewards <= exact + 1e-12

@@ -156,9 +156,9 @@ class RiskyPathEnv(gym.Env[np.ndarray, int]):
     def transition_reward(self, lanes: Any, cols: Any, actions: Any) -> np.ndarray:
         """``R`` of cells ``(lanes, cols)`` and ``actions``: the entered cell's reward, plus the barrier's."""
         lanes = np.asarray(lanes, dtype=np.int64)
-        step = _LANE_STEP[np.asarray(actions, dtype=np.int64)]
-        bumped = (lanes + step < 0) | (lanes + step > self.lanes - 1)
-        return self.cell_reward[self.next_cells(lanes, cols, actions)] + np.where(bumped, self.barrier_reward, 0.0)
+        new_lanes, new_cols = self.next_cells(lanes, cols, actions)
+        bumped = new_lanes != lanes + _LANE_STEP[np.asarray(actions, dtype=np.int64)]  # the road's edge kept the lane
+        return self.cell_reward[new_lanes, new_cols] + np.where(bumped, self.barrier_reward, 0.0)
 
     def reward_of(self, observations: Any, actions: Any) -> np.ndarray:
         """``R(s, a)`` for a batch: the reward of driving on from ``cell(s)`` with ``a``.

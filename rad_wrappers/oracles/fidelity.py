@@ -51,18 +51,19 @@ def measure_fidelity(
     """
     random_action = RandomActions(env, seed)
     obs, _ = env.reset(seed=seed)
-    env_r, orc_r, episodes = [], [], 1
+    env_r, seen, taken, episodes = [], [], [], 1
     for _ in range(steps):
         action = random_action() if policy is None else policy(obs)
         next_obs, reward, terminated, truncated, _ = env.step(action)
-        pred = oracle(np.asarray(obs)[None], np.asarray(action)[None])[0]
+        seen.append(np.array(obs))
+        taken.append(np.array(action))
         env_r.append(float(reward))
-        orc_r.append(float(pred))
         obs = next_obs
         if terminated or truncated:
             obs, _ = env.reset()
             episodes += 1
-    a, b = np.asarray(env_r), np.asarray(orc_r)
+    # One batched oracle call for the whole rollout (the oracle is stateless here).
+    a, b = np.asarray(env_r), np.asarray(oracle(np.stack(seen), np.stack(taken)), dtype=np.float64)
     corr = float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else float("nan")
     err = np.abs(a - b)
     spec = env.spec.id if env.spec is not None else type(env.unwrapped).__name__

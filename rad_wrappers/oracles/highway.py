@@ -72,7 +72,7 @@ def _exit_zones() -> list[tuple[float, float, float, float, float, float]]:
     return zones
 
 
-def _ramp(u: Any, cfg: dict, lanes_count: int) -> tuple[float, float, float, float, float]:
+def _ramp(cfg: dict, lanes_count: int) -> tuple[float, float, float, float, float]:
     """The merge's access lane `("b", "c", lanes)` as (x_min, x_max, y, half_width, target_speed)."""
     if "before_merge_length" in cfg:  # MergeGenericEnv
         start = cfg["before_merge_length"] + cfg["converge_merge_length"]
@@ -141,7 +141,7 @@ def _kernel_args(env: Any) -> dict[str, Any]:
         lanes=(lanes_count, LANE_WIDTH) if form in ("highway", "merge") else None,
         actions=actions,
         exits=_exit_zones() if form == "intersection" else [],
-        ramp=_ramp(u, cfg, lanes_count) if form == "merge" else None,
+        ramp=_ramp(cfg, lanes_count) if form == "merge" else None,
         vehicle_size=(VEHICLE_LENGTH, VEHICLE_WIDTH),
     )
 
@@ -197,7 +197,6 @@ class HighwayReward(KernelOracle):
         self.form: str = args["form"]
         self._vehicles: int = args["vehicles"]
         self._features: int = len(args["features"])
-        self._n_actions = len(args["actions"])
         self._build_kernel("HighwayRewardKernel", **args)
 
     @staticmethod

@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import numbers
 import os
@@ -21,7 +20,7 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
-from rad_wrappers._io import atomic_write
+from rad_wrappers._io import atomic_write, atomic_write_json
 from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
 
 __all__ = ["CCERCallback", "RobustEvalCallback"]
@@ -279,9 +278,4 @@ class RobustEvalCallback(BaseCallback):
         folder = self.best_model_save_path
         atomic_write(os.path.join(folder, "best_model.zip"), lambda tmp: self.model.save(tmp), ".zip")
         record = {"timesteps": int(self.num_timesteps), "score": score, "scores": scores, "criterion": str(self.criterion)}
-
-        def write_json(tmp: str) -> None:
-            with open(tmp, "w") as f:
-                json.dump(record, f, indent=2)
-
-        atomic_write(os.path.join(folder, "best_scores.json"), write_json, ".json")
+        atomic_write_json(os.path.join(folder, "best_scores.json"), record)

@@ -116,8 +116,9 @@ class PolicyChoice(gym.Wrapper[Any, int, Any, Any]):
         choice = int(action)
         if choice not in (VALUE_CHOICE, REGRET_CHOICE):
             raise InvalidArgumentError(f"`action` must be 0 (value model) or 1 (regret model), got {action!r}", "action")
-        value_action, regret_action = self.base_actions(self._last_obs)
-        base = regret_action if choice == REGRET_CHOICE else value_action
+        # Only the chosen model acts (greedy prediction draws no random numbers).
+        model = self.regret_model if choice == REGRET_CHOICE else self.value_model
+        base = np.asarray(model.predict(self._last_obs, deterministic=True)[0])
         base_action = base.item() if base.ndim == 0 else base
         obs, reward, terminated, truncated, info = self.env.step(base_action)  # type: ignore[arg-type]
         self._last_obs = obs
@@ -252,11 +253,11 @@ class RadDRNUtility:
         ``max_timesteps`` caps the steps, for envs whose episodes may not end. With
         ``reset_num_timesteps=False`` training resumes: the episodes count on from the last call.
         """
+        done = 0 if reset_num_timesteps else self.chooser._episode_num
         if n_episodes is not None:
             _check_n_episodes(n_episodes)
-            done = 0 if reset_num_timesteps else self.chooser._episode_num
             self.chooser.n_episodes = done + int(n_episodes)
-        todo = self.chooser.n_episodes - (0 if reset_num_timesteps else self.chooser._episode_num)
+        todo = self.chooser.n_episodes - done
         callbacks: list[BaseCallback] = [StopTrainingOnMaxEpisodes(max(todo, 1))]
         if callback is not None:
             callbacks += callback if isinstance(callback, list) else [callback]  # type: ignore[list-item]

@@ -147,11 +147,27 @@ impl AttackStepper {
     }
 
     fn project_into(&self, centre: ArrayView2<f64>, out: &mut Array2<f64>) {
+        // Contiguous rows are projected in place; others go through scratch rows reused
+        // across the loop (allocated at most once each).
+        let (mut c_buf, mut p_buf) = (Vec::new(), Vec::new());
         Zip::from(out.rows_mut()).and(centre.rows()).for_each(|mut p, c| {
-            let c = c.to_vec();
-            let mut row = p.to_vec();
-            self.ball.project(&c, &mut row, &self.low, &self.high, self.unit);
-            p.assign(&ndarray::ArrayView1::from(&row));
+            let c = match c.to_slice() {
+                Some(c) => c,
+                None => {
+                    c_buf.clear();
+                    c_buf.extend(c.iter().copied());
+                    &c_buf
+                }
+            };
+            match p.as_slice_mut() {
+                Some(row) => self.ball.project(c, row, &self.low, &self.high, self.unit),
+                None => {
+                    p_buf.clear();
+                    p_buf.extend(p.iter().copied());
+                    self.ball.project(c, &mut p_buf, &self.low, &self.high, self.unit);
+                    p.assign(&ndarray::ArrayView1::from(&p_buf));
+                }
+            }
         });
     }
 
@@ -180,10 +196,7 @@ impl AttackStepper {
         if !noise.is_finite() || noise < 0.0 {
             return Err(CoreError::invalid("noise", format!("it is {noise}: pass a finite noise scale >= 0")));
         }
-        while self.streams.len() < n {
-            let i = self.streams.len() as u64;
-            self.streams.push(rng::stream(self.seed, i));
-        }
+        rng::extend_streams(&mut self.streams, self.seed, n);
         let mut out = point.to_owned();
         let mut g = vec![0.0; d];
         let mut xi = vec![0.0; d];

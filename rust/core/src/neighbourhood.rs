@@ -105,9 +105,11 @@ fn fill_mantissas(rng: &mut Bulk, out: &mut [u32]) {
         t[2] = (((w >> 42) & MASK) as u32) << 2;
     }
     let rest = triples.into_remainder();
-    let w = rng.next_u64();
-    for (i, o) in rest.iter_mut().enumerate() {
-        *o = (((w >> (21 * i)) & MASK) as u32) << 2;
+    if !rest.is_empty() {
+        let w = rng.next_u64();
+        for (i, o) in rest.iter_mut().enumerate() {
+            *o = (((w >> (21 * i)) & MASK) as u32) << 2;
+        }
     }
 }
 
@@ -258,12 +260,6 @@ impl ObsScalar for u8 {
             }
         }
     }
-    fn row_in_bounds(row: &[Self], low: &[f64], high: &[f64]) -> bool {
-        if low.iter().all(|l| *l <= 0.0) && high.iter().all(|h| *h >= 255.0) {
-            return true; // every uint8 value lies in [0, 255]
-        }
-        row.iter().zip(low).zip(high).fold(true, |ok, ((v, lo), hi)| ok & (*v as f64 >= *lo) & (*v as f64 <= *hi))
-    }
 }
 
 /// Random 16-bit words, four per 64-bit draw.
@@ -316,6 +312,9 @@ pub struct NeighbourhoodSampler {
     streams: Vec<Stream>,
     /// Threads for large batches: 1 (default) serial, 0 all cores, n at most n.
     threads: usize,
+    /// Whether the bounds hold every uint8 value (each `low_j <= 0`, `high_j >= 255`), so
+    /// uint8 observations need no bounds check and uint8 samples no clamp; fixed by `new`.
+    full_u8_range: bool,
 }
 
 impl NeighbourhoodSampler {
@@ -338,7 +337,8 @@ impl NeighbourhoodSampler {
         }
         crate::ball::check_bounds(&low, &high)?;
         ball.check_dim(low.len())?;
-        Ok(NeighbourhoodSampler { ball, k, mode, include_centre, low, high, seed, streams: Vec::new(), threads: 1 })
+        let full_u8_range = low.iter().all(|l| *l <= 0.0) && high.iter().all(|h| *h >= 255.0);
+        Ok(NeighbourhoodSampler { ball, k, mode, include_centre, low, high, seed, streams: Vec::new(), threads: 1, full_u8_range })
     }
 
     /// Splits batches of at least 2^16 output values over `threads` threads (0: every core;
@@ -376,10 +376,7 @@ impl NeighbourhoodSampler {
     }
 
     fn ensure_streams(&mut self, n: usize) {
-        while self.streams.len() < n {
-            let i = self.streams.len() as u64;
-            self.streams.push(rng::stream(self.seed, i));
-        }
+        rng::extend_streams(&mut self.streams, self.seed, n);
     }
 
     /// Checks shape, finiteness and bounds of a batch of observations.
@@ -391,6 +388,9 @@ impl NeighbourhoodSampler {
                 format!("[N, {d}] (flattened observations)"),
                 format!("{:?}", obs.shape()),
             ));
+        }
+        if T::INTEGER && self.full_u8_range {
+            return Ok(()); // every uint8 value lies in [0, 255]
         }
         for (i, row) in obs.outer_iter().enumerate() {
             if let Some(r) = row.as_slice() {
@@ -486,25 +486,31 @@ struct RowJob<'a, T> {
     d: usize,
     low: &'a [f64],
     high: &'a [f64],
-    /// L∞ radius per feature in raw units (whole steps for integer types).
+    /// L∞ radius per feature in raw units (whole steps for integer types); empty for other norms.
     radius: Vec<f64>,
-    /// The same radius in the observation's type.
+    /// The same radius in the observation's type; empty for other norms.
     eps_t: Vec<T>,
     /// Whether the bounds span the whole range of the type (uint8 images in [0, 255]).
     unbounded: bool,
 }
 
 impl<'a, T: ObsScalar> RowJob<'a, T> {
-    /// The work of one call, with the per-feature radii computed once.
+    /// The work of one call, with the per-feature radii computed once (for L∞, the only
+    /// path that uses them).
     fn new(sampler: &'a NeighbourhoodSampler) -> Self {
         let d = sampler.dim();
-        // Integer types move by whole steps: the usable radius is ⌊ε⌋ (ε ≥ 0, so truncation floors).
-        let radius: Vec<f64> = (0..d)
-            .map(|j| sampler.ball.eps_at(j, T::UNIT))
-            .map(|e| if T::INTEGER { (e.min(255.0) as u64) as f64 } else { e })
-            .collect();
-        let eps_t = radius.iter().map(|&e| T::floor_from(e)).collect();
-        let unbounded = T::INTEGER && sampler.low.iter().all(|l| *l <= 0.0) && sampler.high.iter().all(|h| *h >= 255.0);
+        let (radius, eps_t) = if sampler.ball.norm() == Norm::Linf {
+            // Integer types move by whole steps: the usable radius is ⌊ε⌋ (ε ≥ 0, so truncation floors).
+            let radius: Vec<f64> = (0..d)
+                .map(|j| sampler.ball.eps_at(j, T::UNIT))
+                .map(|e| if T::INTEGER { (e.min(255.0) as u64) as f64 } else { e })
+                .collect();
+            let eps_t = radius.iter().map(|&e| T::floor_from(e)).collect();
+            (radius, eps_t)
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        let unbounded = T::INTEGER && sampler.full_u8_range;
         RowJob {
             ball: &sampler.ball,
             mode: sampler.mode,
@@ -531,7 +537,7 @@ impl<'a, T: ObsScalar> RowJob<'a, T> {
     fn linf_rows(&self, src: &[T], out: &mut [T], streams: &mut [Stream]) {
         let d = self.d;
         let (radius, eps_t) = (&self.radius, &self.eps_t);
-        let mut lo = vec![T::ceil_from(0.0); d];
+        let mut lo = vec![T::ZERO; d];
         let mut hi = lo.clone();
         let mut scratch = Scratch::default();
         for ((centre, block), rng) in src.chunks(d).zip(out.chunks_mut(self.k * d)).zip(streams.iter_mut()) {

@@ -22,6 +22,15 @@ pub fn stream(seed: u64, index: u64) -> Stream {
     Stream::seed_from_u64(splitmix64(seed ^ splitmix64(index.wrapping_add(0x5EED))))
 }
 
+/// Appends streams `streams.len()..n` of `seed` to `streams` (nothing if it already has `n`),
+/// so stream `i` is always [`stream`]`(seed, i)`.
+pub fn extend_streams(streams: &mut Vec<Stream>, seed: u64, n: usize) {
+    while streams.len() < n {
+        let i = streams.len() as u64;
+        streams.push(stream(seed, i));
+    }
+}
+
 /// A uniform draw in `[-1, 1)`.
 #[inline]
 pub fn symmetric_unit(rng: &mut Stream) -> f64 {

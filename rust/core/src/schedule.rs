@@ -80,7 +80,6 @@ pub fn bernoulli_mask(steps: &[u64], episodes: &[u64], p: f64, seed: u64) -> Cor
 pub struct TopFraction {
     fraction: f64,
     window: usize,
-    seed: u64,
     sorted: Vec<f64>,
     recent: VecDeque<f64>,
     rng: Stream,
@@ -96,7 +95,6 @@ impl TopFraction {
         Ok(TopFraction {
             fraction,
             window,
-            seed,
             sorted: Vec::with_capacity(window.min(1 << 16)),
             recent: VecDeque::with_capacity(window.min(1 << 16)),
             rng: rng::stream(seed, 0),
@@ -127,7 +125,6 @@ impl TopFraction {
     /// Forgets every score and restarts the tie-breaking stream from `seed`.
     pub fn reseed(&mut self, seed: u64) {
         self.clear();
-        self.seed = seed;
         self.rng = rng::stream(seed, 0);
     }
 

@@ -1,15 +1,14 @@
 //! `_core.AttackKernel` (projection and signed steps) and `_core.round_toward`.
 
-use crate::error::{guarded, to_py};
+use crate::error::{guarded, lock, to_py};
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use rad_core::attack::{self, AttackStepper};
 use rad_core::{Ball, CoreError, Norm, ObsScalar};
 use std::sync::Mutex;
 
-fn poisoned() -> CoreError {
-    CoreError::invalid("self", "the attack kernel's lock is poisoned")
-}
+/// The noun of this kernel's poisoned-lock error.
+const KERNEL: &str = "attack kernel";
 
 /// The threat set of one attack and its noise streams, behind a lock.
 #[pyclass(module = "rad_wrappers._core", name = "AttackKernel")]
@@ -36,7 +35,7 @@ impl AttackKernel {
         centre: PyReadonlyArray2<'py, f64>,
         point: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let out = guarded(|| self.inner.lock().map_err(|_| poisoned())?.project(centre.as_array(), point.as_array()))?;
+        let out = guarded(|| lock(&self.inner, "self", KERNEL)?.project(centre.as_array(), point.as_array()))?;
         Ok(out.into_pyarray(py))
     }
 
@@ -52,14 +51,14 @@ impl AttackKernel {
         noise: f64,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let out = guarded(|| {
-            self.inner.lock().map_err(|_| poisoned())?.step(centre.as_array(), point.as_array(), grad.as_array(), &step_size, noise)
+            lock(&self.inner, "self", KERNEL)?.step(centre.as_array(), point.as_array(), grad.as_array(), &step_size, noise)
         })?;
         Ok(out.into_pyarray(py))
     }
 
     /// Restarts every noise stream from `seed`.
     fn reseed(&self, seed: u64) -> PyResult<()> {
-        self.inner.lock().map_err(|_| to_py(poisoned()))?.reseed(seed);
+        lock(&self.inner, "self", KERNEL).map_err(to_py)?.reseed(seed);
         Ok(())
     }
 }

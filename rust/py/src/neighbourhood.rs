@@ -1,6 +1,6 @@
 //! `_core.NeighbourhoodKernel`: the batched neighbourhood sampler.
 
-use crate::error::{guarded, to_py};
+use crate::error::{guarded, lock, to_py};
 use numpy::{IntoPyArray, PyArrayDyn, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use rad_core::{Ball, Mode, NeighbourhoodSampler, Norm, ObsScalar};
@@ -47,7 +47,7 @@ fn shaped<'py, T: ObsScalar + numpy::Element>(
     let big = n * d * kernel.k >= DETACH_THRESHOLD;
     let go = |buf: &mut [T]| {
         guarded(|| {
-            let mut s = kernel.inner.lock().map_err(|_| rad_core::CoreError::invalid("self", "the sampler's lock is poisoned"))?;
+            let mut s = lock(&kernel.inner, "self", "sampler")?;
             s.sample_into(view, buf)
         })
     };
@@ -79,7 +79,7 @@ fn sample_typed<'py, T: ObsScalar + numpy::Element>(
     let view = obs.as_array();
     let work = || {
         guarded(|| {
-            let mut s = kernel.inner.lock().map_err(|_| rad_core::CoreError::invalid("self", "the sampler's lock is poisoned"))?;
+            let mut s = lock(&kernel.inner, "self", "sampler")?;
             s.sample(view.view())
         })
     };
@@ -166,7 +166,7 @@ impl NeighbourhoodKernel {
 
     /// Restarts every row's stream from `seed`.
     fn reseed(&self, seed: u64) -> PyResult<()> {
-        let mut s = self.inner.lock().map_err(|_| to_py(rad_core::CoreError::invalid("self", "the sampler's lock is poisoned")))?;
+        let mut s = lock(&self.inner, "self", "sampler").map_err(to_py)?;
         s.reseed(seed);
         Ok(())
     }

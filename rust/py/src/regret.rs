@@ -1,6 +1,6 @@
 //! `_core.ccer_regret` and the fused `_core.ccer_step`.
 
-use crate::error::{guarded, to_py};
+use crate::error::{guarded, lock, to_py};
 use crate::neighbourhood::NeighbourhoodKernel;
 use crate::oracles::{highway::HighwayRewardKernel, mujoco::LocomotionRewardKernel};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
@@ -31,7 +31,7 @@ fn step_typed<'py, T: ObsScalar + numpy::Element>(
     env_reward: &Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<CcerStep> {
     guarded(|| {
-        let mut s = sampler.inner.lock().map_err(|_| CoreError::invalid("sampler", "the sampler's lock is poisoned"))?;
+        let mut s = lock(&sampler.inner, "sampler", "sampler")?;
         rad_core::regret::ccer_step(&mut s, model, obs.as_array(), actions.as_array(), env_reward.as_ref().map(|r| r.as_array()))
     })
 }
@@ -94,7 +94,7 @@ fn one_typed<'py, T: ObsScalar + numpy::Element>(
     let actions = ndarray::ArrayView2::from_shape((1, action.len()), action).map_err(|e| to_py(CoreError::invalid("action", e.to_string())))?;
     let reward = env_reward.map(|r| ndarray::arr1(&[r]));
     guarded(|| {
-        let mut s = sampler.inner.lock().map_err(|_| CoreError::invalid("sampler", "the sampler's lock is poisoned"))?;
+        let mut s = lock(&sampler.inner, "sampler", "sampler")?;
         rad_core::regret::ccer_step(&mut s, model, row, actions, reward.as_ref().map(|r| r.view()))
     })
 }

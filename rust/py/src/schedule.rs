@@ -1,10 +1,9 @@
 //! Bindings of `rad_core::schedule`: `every_mask`, `bernoulli_mask`, `TopFractionKernel`.
 
-use crate::error::{guarded, to_py};
+use crate::error::{guarded, lock, to_py};
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use rad_core::schedule::{self, TopFraction};
-use rad_core::CoreError;
 use std::sync::Mutex;
 
 /// Which `(step, episode)` pairs `Every(t_adv, offset)` attacks, as a bool array.
@@ -20,9 +19,8 @@ fn bernoulli_mask<'py>(py: Python<'py>, steps: Vec<u64>, episodes: Vec<u64>, p: 
     Ok(guarded(|| schedule::bernoulli_mask(&steps, &episodes, p, seed))?.into_pyarray(py))
 }
 
-fn poisoned() -> CoreError {
-    CoreError::invalid("self", "the selector's lock is poisoned")
-}
+/// The noun of this kernel's poisoned-lock error.
+const KERNEL: &str = "selector";
 
 /// The online top-fraction selector behind a lock.
 #[pyclass(module = "rad_wrappers._core", name = "TopFractionKernel")]
@@ -41,38 +39,38 @@ impl TopFractionKernel {
 
     /// Admits each score in turn; `True` where it is in the top fraction.
     fn admit<'py>(&self, py: Python<'py>, scores: Vec<f64>) -> PyResult<Bound<'py, PyArray1<bool>>> {
-        let out = guarded(|| self.inner.lock().map_err(|_| poisoned())?.admit_all(&scores))?;
+        let out = guarded(|| lock(&self.inner, "self", KERNEL)?.admit_all(&scores))?;
         Ok(out.into_pyarray(py))
     }
 
     /// Forgets every score.
     fn clear(&self) -> PyResult<()> {
-        self.inner.lock().map_err(|_| to_py(poisoned()))?.clear();
+        lock(&self.inner, "self", KERNEL).map_err(to_py)?.clear();
         Ok(())
     }
 
     /// Forgets every score and restarts the tie-breaking stream from `seed`.
     fn reseed(&self, seed: u64) -> PyResult<()> {
-        self.inner.lock().map_err(|_| to_py(poisoned()))?.reseed(seed);
+        lock(&self.inner, "self", KERNEL).map_err(to_py)?.reseed(seed);
         Ok(())
     }
 
     /// Scores currently in the window.
     #[getter]
     fn seen(&self) -> PyResult<usize> {
-        Ok(self.inner.lock().map_err(|_| to_py(poisoned()))?.seen())
+        Ok(lock(&self.inner, "self", KERNEL).map_err(to_py)?.seen())
     }
 
     /// The admitted fraction.
     #[getter]
     fn fraction(&self) -> PyResult<f64> {
-        Ok(self.inner.lock().map_err(|_| to_py(poisoned()))?.fraction())
+        Ok(lock(&self.inner, "self", KERNEL).map_err(to_py)?.fraction())
     }
 
     /// The window length.
     #[getter]
     fn window(&self) -> PyResult<usize> {
-        Ok(self.inner.lock().map_err(|_| to_py(poisoned()))?.window())
+        Ok(lock(&self.inner, "self", KERNEL).map_err(to_py)?.window())
     }
 }
 

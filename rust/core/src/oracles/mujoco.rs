@@ -88,11 +88,6 @@ impl Body {
             Body::HalfCheetah => None,
         }
     }
-
-    /// Whether the env pays a healthy reward.
-    fn has_healthy(self) -> bool {
-        !matches!(self, Body::HalfCheetah)
-    }
 }
 
 /// Where the env's state lies in its observation.
@@ -390,7 +385,8 @@ impl LocomotionReward {
         let p = &self.params;
         let forward = p.forward_reward_weight * obs[self.x_velocity];
         let ctrl = p.ctrl_cost_weight * action.iter().map(|a| a * a).sum::<f64>();
-        let healthy = if p.body.has_healthy() && self.is_healthy(obs) { p.healthy_reward } else { 0.0 };
+        // HalfCheetah pays no healthy reward: `is_healthy` is false for it.
+        let healthy = if self.is_healthy(obs) { p.healthy_reward } else { 0.0 };
         let contact = match &self.contact {
             Some(r) => {
                 let (lo, hi) = p.contact_force_range;
