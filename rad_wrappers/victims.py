@@ -23,8 +23,9 @@ from gymnasium import spaces
 from torch import distributions as D
 
 from rad_wrappers.error import DtypeError, InvalidArgumentError, ShapeError, SpaceNotSupportedError, UnknownChoiceError
+from rad_wrappers.neighbourhood import resolve_seed
 
-__all__ = ["Victim", "TorchVictim", "UtilityVictim", "from_sb3", "KINDS"]
+__all__ = ["Victim", "TorchVictim", "UtilityVictim", "RandomVictim", "from_sb3", "KINDS"]
 
 KINDS = ("q", "logits", "gaussian", "deterministic")
 _OBS_DTYPES = (np.dtype(np.float32), np.dtype(np.float64), np.dtype(np.uint8))
@@ -326,6 +327,78 @@ class TorchVictim(Victim):
             return super().value(z, actions)
         out = self.value_fn(z) if actions is None else self.value_fn(z, _check_actions(self, actions, z.shape[0]))
         return out.reshape(z.shape[0])
+
+
+class RandomVictim(Victim):
+    """A uniformly random agent: RAD-CHT's level-0 agent, and a victim for attacks that only need the spaces.
+
+    :meth:`act` draws one uniform action per row (``Discrete``: an index; ``Box``: uniform in the
+    bounds) from a private seeded generator, so it is *not* deterministic: two calls give fresh draws,
+    and :meth:`reseed` restarts them. :meth:`scores` is zero everywhere (uniform logits, or a zero action
+    mean) yet depends on ``z`` in the autograd graph, so a gradient attack on it is well defined (zero
+    gradient) and useless, as it should be against an agent that ignores what it sees.
+
+    Args:
+        observation_space: the raw observation space (a float32, float64 or uint8 Box).
+        action_space: ``Discrete`` (kind ``"logits"``) or a bounded 1-D ``Box`` (kind ``"gaussian"``).
+        seed: the seed of the action draws; ``None`` draws one (kept in :attr:`seed`).
+        vec_normalize: observation statistics, as for :func:`from_sb3` (they set the policy space
+            attacks measure ``eps`` in).
+
+    Example:
+        >>> import numpy as np
+        >>> from gymnasium import spaces
+        >>> from rad_wrappers.victims import RandomVictim
+        >>> v = RandomVictim(spaces.Box(-1.0, 1.0, (3,), np.float32), spaces.Discrete(4), seed=0)
+        >>> a = v.act(np.zeros((5, 3), np.float32))
+        >>> a.shape, bool(np.all((0 <= a) & (a < 4)))
+        ((5,), True)
+        >>> v.reseed(0); bool(np.array_equal(v.act(np.zeros((5, 3), np.float32)), a))
+        True
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space[Any],
+        action_space: spaces.Space[Any],
+        seed: int | None = None,
+        vec_normalize: Any = None,
+    ) -> None:
+        kind = "logits" if isinstance(action_space, spaces.Discrete) else "gaussian"
+        if isinstance(action_space, spaces.Box) and not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
+            raise SpaceNotSupportedError(
+                f"`action_space` is {action_space}: a random victim draws uniformly in the bounds, so they must be finite "
+                "(rescale the actions with gymnasium.wrappers.RescaleAction)",
+                "action_space",
+            )
+        super().__init__(observation_space, action_space, kind, vec_normalize)
+        self.seed = resolve_seed(seed)
+        self._rng = np.random.default_rng(self.seed)
+        self._width = int(action_space.n) if self.discrete else int(action_space.shape[0])  # type: ignore[attr-defined, index]
+
+    def reseed(self, seed: int | None) -> None:
+        """Restart the action draws from ``seed`` (``None``: fresh entropy)."""
+        self.seed = resolve_seed(seed)
+        self._rng = np.random.default_rng(self.seed)
+
+    def scores(self, z: torch.Tensor) -> torch.Tensor:
+        # Zero, but in the graph of z: autograd.grad then returns a zero gradient instead of failing.
+        return (z.reshape(z.shape[0], -1).sum(dim=1, keepdim=True) * 0.0).expand(z.shape[0], self._width)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """One uniform random action per row of the raw batch ``obs`` (int64 ``[N]`` or ``[N, act_dim]``)."""
+        n = self.check_obs(obs).shape[0]
+        if self.discrete:
+            return np.asarray(self._rng.integers(0, self._width, size=n), dtype=np.int64)
+        space = self.action_space
+        assert isinstance(space, spaces.Box)
+        return np.asarray(self._rng.uniform(space.low, space.high, size=(n, self._width)), dtype=space.dtype)
+
+    def distribution(self, z: torch.Tensor) -> D.Distribution:
+        if self.discrete:
+            return super().distribution(z)
+        mean = self.scores(z)
+        return D.Independent(D.Normal(mean, torch.ones_like(mean)), 1)
 
 
 class _SB3Victim(Victim):
