@@ -220,27 +220,38 @@ def _positive_int(value: Any, arg: str) -> int:
 
 
 def _build_attack(
-    name: str, eps: float, norm: str, seed: int, attack_kwargs: dict[str, Any], adversary: Any, adversary_algo: Any, adversary_mode: str
+    name: str, eps: float | None, norm: str, seed: int, attack_kwargs: dict[str, Any], adversary: Any, adversary_algo: Any, adversary_mode: str
 ) -> Any:
     from rad_wrappers.attacks import FGSM, MAD, PGD, PolicyAttack, RandomAttack
 
+    radius = 3 / 255 if eps is None else eps  # None: the default (the policy attack takes its adversary's)
     if name in ("none", "random"):
-        return RandomAttack(eps=eps, norm=norm, seed=seed, **attack_kwargs)
+        return RandomAttack(eps=radius, norm=norm, seed=seed, **attack_kwargs)
     if name == "fgsm":
-        return FGSM(eps=eps, norm=norm, seed=seed, **attack_kwargs)
+        return FGSM(eps=radius, norm=norm, seed=seed, **attack_kwargs)
     if name == "mad":
-        return MAD(eps=eps, norm=norm, seed=seed, **attack_kwargs)
+        return MAD(eps=radius, norm=norm, seed=seed, **attack_kwargs)
     if name in ("pgd", "timed", "critical"):
-        return PGD(eps=eps, norm=norm, seed=seed, **attack_kwargs)
+        return PGD(eps=radius, norm=norm, seed=seed, **attack_kwargs)
     # policy
     if adversary is None:
         raise InvalidArgumentError("the policy attack needs a trained adversary: pass its path (and its algorithm)", "adversary")
+    if isinstance(adversary, PolicyAttack):
+        return adversary
+    mode = None if adversary_mode == "auto" else adversary_mode
     if isinstance(adversary, (str, os.PathLike)):
-        adversary = load_model(str(adversary), adversary_algo, arg="adversary")
-    mode = adversary_mode
-    if mode == "auto":
-        mode = "index" if isinstance(adversary.action_space, gym.spaces.Discrete) else "delta"
-    return PolicyAttack(adversary, eps=eps, mode=mode, norm=norm, seed=seed, **attack_kwargs)
+        from rad_wrappers.attacks.policy import read_description
+
+        saved = read_description(adversary) if os.path.isfile(adversary) else None
+        if saved is not None:  # written by rad attack-train: it rebuilds the map the adversary trained with
+            trained = np.asarray(saved["eps"], dtype=np.float64)
+            if eps is not None and not np.allclose(trained, eps):
+                warnings.warn(f"--eps {eps:.6g} differs from the eps the adversary was trained at ({trained.max():.6g})", UserWarning, stacklevel=3)
+            return PolicyAttack.load(str(adversary), algo=adversary_algo, mode=mode, eps=eps, seed=seed, **attack_kwargs)
+        adversary = load_model(str(adversary), adversary_algo or "dqn", arg="adversary")
+    if mode is None:
+        mode = "neighbourhood" if isinstance(adversary.action_space, gym.spaces.Discrete) else "continuous"
+    return PolicyAttack(adversary, eps=3 / 255 if eps is None else eps, mode=mode, norm=norm, seed=seed, **attack_kwargs)
 
 
 def _wrap(
@@ -252,7 +263,7 @@ def _wrap(
     if name == "timed":
         return TimedAttack(env, victim, attack, beta=options.get("beta"), fraction=options.get("budget"), seed=seed)
     if name == "critical":
-        keys = ("m", "n", "delta", "max_sequences")
+        keys = ("m", "n", "delta", "max_sequences", "damage", "reward_scale")
         return CriticalPoint(env, victim, attack, seed=seed, **{k: options[k] for k in keys if options.get(k) is not None})
     schedule = Never() if name == "none" else Every(t_adv)
     return ObservationAttack(env, victim, attack, schedule=schedule, seed=seed)
@@ -435,7 +446,7 @@ def evaluate(
     model: Any,
     env_id: str,
     attack: str = "none",
-    eps: float = 3 / 255,
+    eps: float | None = None,
     episodes: int = 50,
     seed: int = 0,
     t_adv: int | None = None,
@@ -448,8 +459,9 @@ def evaluate(
     n: int | None = None,
     delta: float | None = None,
     max_sequences: int | None = None,
+    damage: str | None = None,
     adversary: Any = None,
-    adversary_algo: Any = "dqn",
+    adversary_algo: Any = None,
     adversary_mode: str = "auto",
     env_kwargs: dict[str, Any] | None = None,
     out: str | None = None,
@@ -465,7 +477,8 @@ def evaluate(
         attack: one of :data:`ATTACKS`. ``random``/``fgsm``/``pgd``/``mad``/``policy`` perturb every
             ``t_adv``-th step (``ObservationAttack`` with ``Every(t_adv)``); ``timed`` is ``TimedAttack``
             and ``critical`` ``CriticalPoint``, both driving a targeted ``PGD``; ``none`` perturbs nothing.
-        eps: the radius, in the space the policy sees (normalised under ``vec_normalize``; [0, 1] units for pixels).
+        eps: the radius, in the space the policy sees (normalised under ``vec_normalize``; [0, 1] units for pixels);
+            ``None``: 3/255, or for ``policy`` the eps in the adversary's ``adversary.json``.
         episodes: how many episodes; episode ``i`` is reset with seed ``seed + i``.
         seed: the first episode's seed, also the seed of the attack's draws.
         t_adv: attack interval; ``None``: :func:`default_t_adv` (2 highway, 5 Atari, else 1).
@@ -476,8 +489,13 @@ def evaluate(
             (default: ``budget=0.25``).
         m, n, delta, max_sequences: ``critical``: horizon, forced steps, damage threshold, sequences per plan
             (defaults of :class:`~rad_wrappers.attack_wrappers.CriticalPoint`).
-        adversary, adversary_algo, adversary_mode: ``policy``: the SB3 adversary (a model or a saved path),
-            its algorithm, and ``"index"``/``"delta"``/``"auto"`` (``Discrete`` actions → ``index``).
+        damage: ``critical``: the damage metric, a name of :data:`~rad_wrappers.attack_wrappers.DAMAGES`
+            (default ``"auto"``); the critic's reward scale comes from ``vec_normalize``.
+        adversary, adversary_algo, adversary_mode: ``policy``: the SB3 adversary (a model, a saved path or a
+            :class:`~rad_wrappers.attacks.PolicyAttack`), its algorithm, and its kind (``"neighbourhood"``,
+            ``"continuous"``, ``"director"``, the aliases ``"index"``/``"delta"``, or ``"auto"``). A path with the
+            ``adversary.json`` of ``rad attack-train`` beside it supplies all three and eps, norm and offsets;
+            otherwise ``"auto"`` picks by the action space and the algorithm defaults to ``"dqn"``.
         env_kwargs: keyword arguments of ``gym.make``.
         out: a folder to write ``<stem>.json`` and ``<stem>.csv`` into (:meth:`EvalResult.write`); ``None``: none.
         progress: show a tqdm bar on stderr.
@@ -508,9 +526,11 @@ def evaluate(
         raise InvalidArgumentError(f"`seed` must be an int >= 0, got {seed!r}", "seed")
     seed = int(seed)
     t_adv = default_t_adv(env_id) if t_adv is None else _positive_int(t_adv, "t_adv")
-    if isinstance(eps, bool) or not isinstance(eps, numbers.Real) or not math.isfinite(eps) or eps < 0:
+    if eps is None and attack != "policy":
+        eps = 3 / 255
+    if eps is not None and (isinstance(eps, bool) or not isinstance(eps, numbers.Real) or not math.isfinite(eps) or eps < 0):
         raise InvalidArgumentError(f"`eps` must be a finite number >= 0, got {eps!r}", "eps")
-    eps = float(eps)
+    eps = None if eps is None else float(eps)
     if norm not in ("linf", "l2"):
         raise UnknownChoiceError(f"unknown norm {norm!r}: choose 'linf' or 'l2'", "norm")
     if budget is not None and beta is not None:
@@ -526,7 +546,13 @@ def evaluate(
     try:
         _check_env_fits(base, model, env_id)
         atk = _build_attack(attack, eps, norm, seed, dict(attack_kwargs or {}), adversary, adversary_algo, adversary_mode)
+        if attack == "policy":  # the adversary's own radius and norm when it brought them
+            eps, norm = float(np.max(atk.eps)), atk.norm
         options = {"beta": beta, "budget": budget, "m": m, "n": n, "delta": delta, "max_sequences": max_sequences}
+        if attack == "critical":
+            from rad_wrappers.attack_wrappers.critical import critic_reward_scale
+
+            options.update(damage=damage, reward_scale=critic_reward_scale(vec_normalize))
         env = _wrap(base, victim, atk, attack, t_adv, seed, options)
         agent = _Agent(model, victim)
         rows = []
@@ -585,6 +611,7 @@ _OPTIONS = {
     "adversary": "--adversary",
     "adversary_algo": "--adversary-algo",
     "mode": "--adversary-mode",
+    "path": "--adversary",
     "beta": "--beta",
     "fraction": "--budget",
     "budget": "--budget",
@@ -592,6 +619,7 @@ _OPTIONS = {
     "n": "--n",
     "delta": "--delta",
     "max_sequences": "--max-sequences",
+    "damage": "--damage",
     "steps": "--steps",
     "sgld_noise": "--sgld-noise",
     "victim": "--model",
@@ -656,7 +684,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", required=True, type=_canonical, choices=algos, help="the algorithm that saved it")
     p.add_argument("--env", required=True, dest="env_id", help="Gymnasium env id, e.g. CartPole-v1, Hopper-v5, highway-fast-v0")
     p.add_argument("--attack", default="none", choices=ATTACKS, help="the attack (default: none)")
-    p.add_argument("--eps", type=_eps, default=3 / 255, help="radius in the policy's input space; fractions like 3/255 work (default: 3/255)")
+    p.add_argument("--eps", type=_eps, default=None, help="radius in the policy's input space; fractions like 3/255 work (default: 3/255; policy: the adversary's)")
     p.add_argument("--norm", default="linf", choices=("linf", "l2"), help="the ball's norm (default: linf)")
     p.add_argument("--episodes", type=_int_at_least(1, "episodes"), default=50, help="episodes (default: 50)")
     p.add_argument("--seed", type=_int_at_least(0, "seed"), default=0, help="episode i is reset with seed+i; also seeds the attack (default: 0)")
@@ -668,8 +696,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--objective", choices=("auto", "action", "critic"), default=None, help="pgd/fgsm on continuous actions: what to maximise")
     g = p.add_argument_group("policy attack")
     g.add_argument("--adversary", default=None, help="the adversary's .zip")
-    g.add_argument("--adversary-algo", type=_canonical, choices=algos, default="dqn", help="its algorithm (default: dqn)")
-    g.add_argument("--adversary-mode", choices=("auto", "index", "delta"), default="auto", help="index: pick a neighbour (Discrete adversary); delta: a bounded shift")
+    g.add_argument("--adversary-algo", type=_canonical, choices=algos, default=None, help="its algorithm (default: its adversary.json's, else dqn)")
+    g.add_argument(
+        "--adversary-mode",
+        choices=("auto", "neighbourhood", "continuous", "director", "index", "delta"),
+        default="auto",
+        help="neighbourhood (alias index): pick a neighbour; continuous (alias delta): a bounded shift; director: PA-AD "
+        "(default auto: its adversary.json's, else by its action space)",
+    )
     g = p.add_argument_group("timed attack (Lin et al. 2017): give at most one of --beta, --budget")
     g.add_argument("--beta", type=_number("beta"), default=None, help="attack where the victim's preference >= beta")
     g.add_argument("--budget", type=_number("budget", 0.0, 1.0), default=None, help="attack the top share of steps by preference (default: 0.25)")
@@ -678,6 +712,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--n", type=_int_at_least(1, "n"), default=None, help="forced steps (default: 2)")
     g.add_argument("--delta", type=_number("delta"), default=None, help="damage threshold Δ (default: 0)")
     g.add_argument("--max-sequences", type=_int_at_least(1, "max-sequences"), default=None, help="forced sequences per plan (default: 64)")
+    g.add_argument(
+        "--damage",
+        choices=("auto", "return", "value", "termination"),
+        default=None,
+        help="damage metric: auto (termination first, then the victim's bootstrapped value loss, or the return lost), "
+        "return (the return lost over m steps), value, termination (default: auto)",
+    )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return p
 
@@ -717,6 +758,7 @@ def main(argv: list[str] | None = None) -> int:
             n=args.n,
             delta=args.delta,
             max_sequences=args.max_sequences,
+            damage=args.damage,
             adversary=args.adversary,
             adversary_algo=args.adversary_algo,
             adversary_mode=args.adversary_mode,

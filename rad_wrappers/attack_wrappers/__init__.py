@@ -8,7 +8,15 @@
 See docs/attack-wrappers.md.
 """
 
-from rad_wrappers.attack_wrappers.critical import CriticalPoint, Rollout, return_loss
+from rad_wrappers.attack_wrappers.critical import (
+    DAMAGES,
+    CriticalPoint,
+    Rollout,
+    auto_loss,
+    return_loss,
+    termination_loss,
+    value_loss,
+)
 from rad_wrappers.attack_wrappers.observation import AttackWrapper, ObservationAttack, VectorObservationAttack
 from rad_wrappers.attack_wrappers.timed import TimedAttack, preference
 
@@ -20,5 +28,9 @@ __all__ = [
     "preference",
     "CriticalPoint",
     "Rollout",
+    "DAMAGES",
+    "auto_loss",
     "return_loss",
+    "termination_loss",
+    "value_loss",
 ]
