@@ -196,8 +196,10 @@ class Checkpoints(BaseCallback):
     """Atomic checkpoints (model + replay buffer) at the first rollout boundary past every multiple
     of ``freq`` steps and at the end of training; the newest ``keep`` are kept.
 
-    At a rollout boundary every transition collected so far is in the replay buffer, so a
-    resumed run loses none of them.
+    The boundary is the start of the next rollout, after the update on the last one: a PPO
+    checkpoint then holds the update of every step it counts (at the end of a rollout, before
+    ``train()``, it would not, and a resumed run would skip that rollout's update), and every
+    transition collected so far is in the replay buffer, so a resumed run loses none of them.
     """
 
     def __init__(self, directory: pathlib.Path, freq: int, keep: int = 2) -> None:
@@ -211,7 +213,7 @@ class Checkpoints(BaseCallback):
     def _on_step(self) -> bool:
         return True
 
-    def _on_rollout_end(self) -> None:
+    def _on_rollout_start(self) -> None:
         if self.num_timesteps // self.freq > self._last // self.freq:
             self.save()
 

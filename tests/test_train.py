@@ -109,3 +109,34 @@ def test_checkpoints_keep_the_newest_two(tmp_path: pathlib.Path) -> None:
     cb = Checkpoints(tmp_path, freq=64)
     model.learn(256, callback=cb)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["step_192.zip", "step_256.zip"]  # one per 64-step rollout
+
+
+def test_a_ppo_checkpoint_holds_the_update_of_the_steps_it_counts(tmp_path: pathlib.Path) -> None:
+    """step_N.zip is the model after the update on the rollout that ends at step N.
+
+    Saved at the end of a rollout (before SB3's ``train()``), it held the parameters of one update
+    earlier, and a run resumed from it skipped that rollout's update."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+    class AtRolloutEnd(BaseCallback):
+        """The parameters while each rollout is collected (after the previous update), by the step the rollout ends at."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.params: dict[int, list[torch.Tensor]] = {}
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.params[self.num_timesteps] = [p.detach().clone() for p in self.model.policy.parameters()]
+
+    model = PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=32, n_epochs=2, seed=0, device="cpu")
+    seen = AtRolloutEnd()
+    model.learn(192, callback=CallbackList([seen, Checkpoints(tmp_path, freq=64)]))
+    saved = list(PPO.load(tmp_path / "step_128.zip", device="cpu").policy.parameters())
+    after_two_updates, after_one_update = seen.params[192], seen.params[128]
+    assert not all(torch.equal(a, b) for a, b in zip(after_one_update, after_two_updates))
+    assert all(torch.equal(a, b) for a, b in zip(saved, after_two_updates))
