@@ -32,3 +32,36 @@ rad-ppo:
   n_envs: 8
   kwargs: {n_steps: 128, n_epochs: 4, batch_size: 256, learning_rate: 2.5e-4, clip_range: 0.1,
            ent_coef: 0.01, vf_coef: 0.5}
+# Learned adversaries (`rad attack-train`, docs/adversary.md): they observe the victim's stacked
+# frames through the Nature CNN. Neighbourhood: the paper's WC adversary (appendix C), a Q-learner
+# over K neighbours, learning rate 0.05, 10 000 frames (the scan tries smaller rates: Adam at 0.05
+# is aggressive for a CNN). Continuous / director: PPO with ATLA's settings (lr 3e-3, clip 0.2).
+adversary-neighbourhood:
+  algo: dqn
+  timesteps: 10000
+  env: {k: 10, norm: linf, sample_mode: sign, radius_scale: 1.2}
+  scan: {learning_rates: [0.05, 5.0e-3, 5.0e-4], seeds: [0, 1], episodes: 10, eval_seed: 0}
+  dqn:
+    policy: CnnPolicy
+    kwargs: {learning_rate: 0.05, buffer_size: 10000, learning_starts: 1000, batch_size: 32, gamma: 0.99,
+             train_freq: 4, gradient_steps: 1, target_update_interval: 500, exploration_fraction: 0.3,
+             exploration_final_eps: 0.01}
+  ppo:
+    policy: CnnPolicy
+    kwargs: {n_steps: 512, batch_size: 64, n_epochs: 4, learning_rate: 3.0e-3, clip_range: 0.2, ent_coef: 0.0}
+adversary-continuous:
+  algo: ppo
+  timesteps: 100000
+  env: {norm: linf, radius_scale: 1.2}
+  scan: {learning_rates: [3.0e-4, 1.0e-3, 3.0e-3], seeds: [0, 1], episodes: 10, eval_seed: 0}
+  ppo:
+    policy: CnnPolicy
+    kwargs: {n_steps: 512, batch_size: 64, n_epochs: 4, learning_rate: 3.0e-3, clip_range: 0.2, ent_coef: 0.0}
+adversary-director:
+  algo: ppo
+  timesteps: 100000
+  env: {norm: linf, radius_scale: 1.2, director_steps: 1}
+  scan: {learning_rates: [3.0e-4, 1.0e-3, 3.0e-3], seeds: [0, 1], episodes: 10, eval_seed: 0}
+  ppo:
+    policy: CnnPolicy
+    kwargs: {n_steps: 512, batch_size: 64, n_epochs: 4, learning_rate: 3.0e-3, clip_range: 0.2, ent_coef: 0.0}

@@ -32,3 +32,46 @@ rad-ppo:
   n_envs: 4
   kwargs: {n_steps: 256, batch_size: 64, n_epochs: 10, learning_rate: 3.0e-4, gamma: 0.99,
            policy_kwargs: {net_arch: [64, 64]}}
+# Learned adversaries (`rad attack-train`, docs/adversary.md): one section per AdversaryEnv kind,
+# with the default algorithm, the AdversaryEnv options (`env`), the default budget and the
+# `--scan` grid (learning rates x seeds, each member evaluated over `episodes` episodes).
+# Neighbourhood: the paper's WC adversary (appendix C), a Q-learner over K neighbours of the
+# radius 1.2 x the victim's training eps, learning rate 0.05, 10 000 frames.
+adversary-neighbourhood:
+  algo: dqn
+  timesteps: 10000
+  env: {k: 10, norm: linf, sample_mode: sign, radius_scale: 1.2}
+  scan: {learning_rates: [0.05, 5.0e-3, 5.0e-4], seeds: [0, 1], episodes: 10, eval_seed: 0}
+  dqn:
+    policy: MlpPolicy
+    kwargs: {learning_rate: 0.05, buffer_size: 10000, learning_starts: 500, batch_size: 64, gamma: 0.99,
+             train_freq: 1, gradient_steps: 1, target_update_interval: 250, exploration_fraction: 0.3,
+             exploration_final_eps: 0.05, policy_kwargs: {net_arch: [64]}}
+  ppo:
+    policy: MlpPolicy
+    n_envs: 4
+    kwargs: {n_steps: 256, batch_size: 64, n_epochs: 10, learning_rate: 3.0e-3, gamma: 0.99, gae_lambda: 0.95,
+             clip_range: 0.2, ent_coef: 0.0, policy_kwargs: {net_arch: [64, 64]}}
+# Continuous (SA-PPO's optimal attack) and director (PA-AD): PPO with ATLA's adversary settings as
+# the starting point (huanzhang12/ATLA_robust_RL configs: adversary learning rate 3e-3, clip 0.2,
+# entropy 0; its scan: lr {3e-4, 1e-3, 3e-3} x clip {0.2, 0.4} x entropy 0..1e-3), on a budget a CPU affords.
+adversary-continuous:
+  algo: ppo
+  timesteps: 50000
+  env: {norm: linf, radius_scale: 1.2}
+  scan: {learning_rates: [3.0e-4, 1.0e-3, 3.0e-3], seeds: [0, 1], episodes: 10, eval_seed: 0}
+  ppo:
+    policy: MlpPolicy
+    n_envs: 4
+    kwargs: {n_steps: 512, batch_size: 64, n_epochs: 10, learning_rate: 3.0e-3, gamma: 0.99, gae_lambda: 0.95,
+             clip_range: 0.2, ent_coef: 0.0, policy_kwargs: {net_arch: [64, 64]}}
+adversary-director:
+  algo: ppo
+  timesteps: 50000
+  env: {norm: linf, radius_scale: 1.2, director_steps: 1}
+  scan: {learning_rates: [3.0e-4, 1.0e-3, 3.0e-3], seeds: [0, 1], episodes: 10, eval_seed: 0}
+  ppo:
+    policy: MlpPolicy
+    n_envs: 4
+    kwargs: {n_steps: 512, batch_size: 64, n_epochs: 10, learning_rate: 3.0e-3, gamma: 0.99, gae_lambda: 0.95,
+             clip_range: 0.2, ent_coef: 0.0, policy_kwargs: {net_arch: [64, 64]}}

@@ -1,0 +1,267 @@
+"""`rad attack-train`: learned adversaries against trained victims, resume, the scan, `rad eval --adversary`.
+
+Real SB3 trainings on CartPole-v1 and Hopper-v5. The victims are trained once per session
+(session-scoped fixtures under ``tmp_path_factory``).
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import time
+from typing import Any
+
+import pytest
+import torch
+from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+
+from rad_wrappers import cli
+from rad_wrappers.attack_train import AttackTrainConfig, attack_train, infer_victim_algo, load_adversary_recipe
+from rad_wrappers.attacks import PolicyAttack
+from rad_wrappers.error import InvalidArgumentError
+from rad_wrappers.evaluate import evaluate
+
+torch.set_num_threads(1)
+
+EPS = 0.1  # CartPole: raw observation units (pole angle in rad, velocities)
+
+
+def _linear(value: float) -> Any:
+    return lambda progress: progress * value
+
+
+@pytest.fixture(scope="session")
+def cartpole_victim(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
+    """A competent CartPole PPO: RL Zoo's CartPole-v1 PPO hyperparameters (8 envs, n_steps 32, 20 epochs,
+    linear lr 1e-3 and clip 0.2). 30 000 steps reach 500 on seeds 0, 1 and 2 (20 000 and 25 000 did not
+    on every seed); about 10 s on one core."""
+    path = tmp_path_factory.mktemp("victims") / "cartpole_ppo.zip"
+    venv = make_vec_env("CartPole-v1", n_envs=8, seed=0)
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=256, gae_lambda=0.8, gamma=0.98, n_epochs=20, ent_coef=0.0,
+                learning_rate=_linear(1e-3), clip_range=_linear(0.2), policy_kwargs={"net_arch": [64, 64]}, seed=0, device="cpu")  # fmt: skip
+    model.learn(30_000)
+    model.save(path)
+    return path
+
+
+@pytest.fixture(scope="session")
+def hopper_victim(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
+    """A competent Hopper PPO: 40 960 steps (n_steps 512, lr 1e-3, [64, 64]; one ``learn`` call, as
+    chunked training gives another agent) return ~1640 over 10 seeded episodes, where a random
+    policy gets ~20; about 32 s on one core. 20 480 steps gave ~520, and uniform noise at eps 0.2
+    already cost that young agent over a quarter of its return."""
+    path = tmp_path_factory.mktemp("victims") / "hopper_ppo.zip"
+    model = PPO("MlpPolicy", make_vec_env("Hopper-v5", n_envs=1, seed=0), n_steps=512, batch_size=64, learning_rate=1e-3,
+                policy_kwargs={"net_arch": [64, 64]}, seed=0, device="cpu")  # fmt: skip
+    model.learn(40_960)
+    model.save(path)
+    return path
+
+
+def _cfg(victim: pathlib.Path, out: pathlib.Path, steps: int, env: str = "CartPole-v1", kind: str = "neighbourhood", eps: float | None = EPS,
+         overrides: list[str] | None = None, **kw: Any) -> AttackTrainConfig:  # fmt: skip
+    recipe = load_adversary_recipe(env, kind, kw.pop("algo", None), overrides=overrides)
+    return AttackTrainConfig(victim=str(victim), env=env, kind=kind, eps=eps, timesteps=steps, seed=0, out=str(out), recipe=recipe, **kw)
+
+
+def _returns(result: Any) -> list[float]:
+    return [row["return"] for row in result.rows]
+
+
+# -- the issue's two tests ------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_neighbourhood_adversary_beats_random_noise_on_cartpole(cartpole_victim: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    victim = PPO.load(cartpole_victim, device="cpu")
+    clean = evaluate(victim, "CartPole-v1", attack="none", episodes=10, seed=0)
+    assert clean.summary["return_mean"] >= 400  # the victim is competent
+    noise = evaluate(victim, "CartPole-v1", attack="random", eps=EPS, episodes=10, seed=0, t_adv=1)
+    start = time.process_time()
+    summary = attack_train(_cfg(cartpole_victim, tmp_path / "adv", 5000, overrides=["kwargs.learning_rate=5e-3"]), progress=False)
+    assert summary["timesteps"] == 5000 and time.process_time() - start < 60
+    attack = PolicyAttack.load(tmp_path / "adv" / "final.zip", seed=0)
+    assert attack.kind == "neighbourhood" and float(attack.eps.max()) == pytest.approx(EPS)
+    learned = evaluate(victim, "CartPole-v1", attack="policy", adversary=attack, episodes=10, seed=0, t_adv=1)
+    # Measured: clean 500, random noise 500 on every episode, the adversary ~100. Every attacked
+    # episode must end below every noisy one, and the mean well below.
+    assert max(_returns(learned)) < min(_returns(noise))
+    assert learned.summary["return_mean"] < 0.5 * noise.summary["return_mean"]
+
+
+@pytest.mark.slow
+def test_continuous_adversary_beats_random_noise_on_hopper(hopper_victim: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    """SA-PPO's continuous adversary against a competent Hopper PPO (see the fixture) lowers its return
+    far more than uniform noise in the same eps-ball, over the same 10 seeded episodes; it trains, its
+    replay through ``rad eval`` stays in the ball and attacks every step.
+
+    eps 0.2 raw units is a radius where noise barely hurts: measured clean 1638, noise at eps
+    0.1 / 0.2 / 0.3 1609 / 1625 / 1493. The adversary (the MuJoCo recipe, i.e. ATLA's PPO settings
+    with reward normalisation, but n_steps 512 and lr 1e-3) after 40 960 steps (~46 s): 82, every
+    episode at most 85 (noise: at least 1237). Adversary seeds 1, 2, 3 gave 142, 560, 84 at that
+    budget; 24 576 or 32 768 steps are not enough on every seed (seed 2: 1948 / ~1000). The recipe's
+    lr 3e-3 gave 171 on seed 0, less steadily.
+    """
+    eps = 0.2
+    victim = PPO.load(hopper_victim, device="cpu")
+    clean = evaluate(victim, "Hopper-v5", attack="none", episodes=10, seed=0)
+    assert clean.summary["return_mean"] > 1000  # a random policy gets ~20
+    noise = evaluate(victim, "Hopper-v5", attack="random", eps=eps, episodes=10, seed=0)
+    assert noise.summary["return_mean"] > 0.8 * clean.summary["return_mean"]  # noise barely hurts at this eps
+    overrides = ["kwargs.n_steps=512", "kwargs.learning_rate=1e-3"]
+    start = time.process_time()
+    cfg = _cfg(hopper_victim, tmp_path / "adv", 40_960, env="Hopper-v5", kind="continuous", eps=eps, overrides=overrides)
+    summary = attack_train(cfg, progress=False)
+    assert summary["timesteps"] == 40_960 and summary["algo"] == "ppo" and time.process_time() - start < 120
+    # The newest two checkpoints: at the first rollout boundary past 40 000 steps and at the end.
+    checkpoints = sorted(p.name for p in (tmp_path / "adv" / "checkpoints").iterdir())
+    assert checkpoints == ["reward_norm_40448.pkl", "reward_norm_40960.pkl", "step_40448.zip", "step_40960.zip"]
+    described = json.loads((tmp_path / "adv" / "adversary.json").read_text())
+    assert described["kind"] == "continuous" and described["obs_shape"] == [11]
+    learned = evaluate(victim, "Hopper-v5", attack="policy", adversary=str(tmp_path / "adv" / "final.zip"), episodes=10, seed=0)
+    assert learned.config["eps"] == pytest.approx(eps) and learned.summary["episodes"] == noise.summary["episodes"] == 10
+    assert learned.summary["attacks"] == learned.summary["steps"] and 0 < learned.summary["norm_max"] <= eps + 1e-6
+    # Below noise by half the clean return (measured: by 95 % of it), and every attacked episode below every noisy one.
+    assert learned.summary["return_mean"] < noise.summary["return_mean"] - 0.5 * clean.summary["return_mean"]
+    assert max(_returns(learned)) < min(_returns(noise))
+
+
+# -- the command --------------------------------------------------------------------
+
+
+class _Interrupt(BaseCallback):
+    """Raises KeyboardInterrupt (as Ctrl-C does) once ``at`` steps are done."""
+
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.at:
+            raise KeyboardInterrupt
+        return True
+
+
+class _Count(BaseCallback):
+    def __init__(self) -> None:
+        super().__init__()
+        self.steps = 0
+
+    def _on_step(self) -> bool:
+        self.steps += 1
+        return True
+
+
+def test_attack_train_command_writes_the_run_and_rad_eval_uses_it(cartpole_victim: pathlib.Path, tmp_path: pathlib.Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    out = tmp_path / "adv"
+    cli.main(["attack-train", "--victim", str(cartpole_victim), "--env", "CartPole-v1", "--eps", "0.1", "--timesteps", "400",
+              "--checkpoint-freq", "200", "--out", str(out), "--no-progress", "--set", "kwargs.learning_starts=100"])  # fmt: skip
+    assert json.loads(capsys.readouterr().out)["timesteps"] == 400
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["replay_200.pkl", "replay_400.pkl", "step_200.zip", "step_400.zip"]
+    assert any((out / "tb").rglob("events.out.tfevents.*"))
+    described = json.loads((out / "adversary.json").read_text())
+    assert described["kind"] == "neighbourhood" and described["algo"] == "dqn" and described["eps"] == pytest.approx(0.1)
+    assert described["victim_algo"] == "ppo" and described["k"] == 10 and described["env"] == "CartPole-v1"
+    config = json.loads((out / "config.json").read_text())
+    assert config["algo"] == "dqn" and config["recipe"]["kwargs"]["learning_rate"] == 0.05  # appendix C
+    assert not [p for p in out.rglob(".*") if p.is_file()]  # no temporary file left behind
+    # rad eval needs no adversary option but the path: mode, algo and eps come from adversary.json.
+    cli.main(["eval", "--model", str(cartpole_victim), "--algo", "ppo", "--env", "CartPole-v1", "--attack", "policy",
+              "--adversary", str(out / "final.zip"), "--episodes", "2", "--no-progress", "--out", str(tmp_path / "eval")])  # fmt: skip
+    doc = json.loads(next((tmp_path / "eval").glob("*.json")).read_text())
+    assert doc["config"]["attack"] == "policy" and doc["config"]["eps"] == pytest.approx(0.1)
+    assert doc["summary"]["attacks"] == doc["summary"]["steps"]  # t_adv = 1 off highway and Atari
+    with pytest.warns(UserWarning, match="differs from the eps the adversary was trained at"):
+        cli.main(["eval", "--model", str(cartpole_victim), "--algo", "ppo", "--env", "CartPole-v1", "--attack", "policy",
+                  "--adversary", str(out / "final.zip"), "--eps", "0.2", "--episodes", "1", "--no-progress"])  # fmt: skip
+    assert "policy eps=0.2" in capsys.readouterr().out
+
+
+def test_resume_after_an_interruption_trains_nothing_twice(cartpole_victim: pathlib.Path, tmp_path: pathlib.Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    out = tmp_path / "adv"
+    overrides = ["kwargs.learning_starts=100"]
+    with pytest.raises(KeyboardInterrupt):
+        attack_train(_cfg(cartpole_victim, out, 600, overrides=overrides, checkpoint_freq=1000), progress=False, callback=_Interrupt(250))
+    assert [p.name for p in (out / "checkpoints").glob("step_*.zip")] == ["step_250.zip"]
+    assert not (out / "final.zip").exists()
+    count = _Count()
+    summary = attack_train(_cfg(cartpole_victim, out, 600, overrides=overrides, checkpoint_freq=1000), resume=True, progress=False, callback=count)
+    assert summary["timesteps"] == 600 and count.steps == 350
+    model = DQN.load(out / "checkpoints" / "step_600.zip", device="cpu")
+    model.load_replay_buffer(out / "checkpoints" / "replay_600.pkl")
+    # Every transition once, none twice. SB3 calls the callbacks before it stores the step's
+    # transition, so Ctrl-C during step 250 drops that one (train.Checkpoints saves at the next
+    # rollout boundary otherwise): 249 + 350.
+    assert model.replay_buffer is not None and model.replay_buffer.size() == 599
+    # Resuming with another configuration, or starting over a run, is refused before training.
+    base = ["attack-train", "--victim", str(cartpole_victim), "--env", "CartPole-v1", "--timesteps", "600", "--out", str(out), "--no-progress"]
+    for extra, option in ((["--eps", "0.2", "--resume"], "--eps"), (["--eps", "0.1", "--seed", "3", "--resume"], "--seed"), (["--eps", "0.1"], "--out")):
+        with pytest.raises(SystemExit) as info:
+            cli.main(base + extra + ["--set", "kwargs.learning_starts=100"])
+        assert info.value.code == 2 and f"argument {option}" in capsys.readouterr().err
+
+
+def test_bad_input_is_refused_before_training(cartpole_victim: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    assert infer_victim_algo(str(cartpole_victim)) == "ppo"
+    cases: list[tuple[dict[str, Any], str]] = [
+        (dict(victim=str(tmp_path / "missing.zip")), "victim"),
+        (dict(victim_algo="dqn"), "victim_algo"),
+        (dict(eps=None), "eps"),  # no rad train config.json beside the victim to read its eps from
+        (dict(out=str(tmp_path / "file.txt")), "out"),
+        (dict(timesteps=0), "timesteps"),
+    ]
+    (tmp_path / "file.txt").write_text("not a directory")
+    recipe = load_adversary_recipe("CartPole-v1", "neighbourhood")
+    for change, arg in cases:
+        fields: dict[str, Any] = dict(victim=str(cartpole_victim), env="CartPole-v1", eps=EPS, timesteps=100, out=str(tmp_path / "run"), recipe=recipe)
+        fields.update(change)
+        with pytest.raises(InvalidArgumentError) as info:
+            attack_train(AttackTrainConfig(**fields), progress=False)
+        assert info.value.arg == arg, change
+    with pytest.raises(InvalidArgumentError, match="--algo ppo") as err:
+        load_adversary_recipe("CartPole-v1", "continuous", "dqn")
+    assert err.value.arg == "kind"
+    assert not (tmp_path / "run").exists()
+
+
+def test_eps_defaults_to_1_2_times_the_victims_training_eps(cartpole_victim: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    run = tmp_path / "victim_run"
+    run.mkdir()
+    (run / "final.zip").write_bytes(cartpole_victim.read_bytes())
+    (run / "config.json").write_text(json.dumps({"algo": "ppo", "recipe": {"ccer": {"eps": 0.05}}}))
+    summary = attack_train(_cfg(run / "final.zip", tmp_path / "adv", 64, eps=None, overrides=["kwargs.learning_starts=32"]), progress=False)
+    assert summary["eps"] == pytest.approx(1.2 * 0.05)
+    described = json.loads((tmp_path / "adv" / "adversary.json").read_text())
+    assert described["eps"] == pytest.approx(0.06) and described["victim_eps"] == pytest.approx(0.05)
+
+
+def test_scan_keeps_the_lowest_return_member_and_resumes(cartpole_victim: pathlib.Path, tmp_path: pathlib.Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    out = tmp_path / "scan"
+    argv = ["attack-train", "--victim", str(cartpole_victim), "--env", "CartPole-v1", "--eps", "0.1", "--timesteps", "1500",
+            "--out", str(out), "--scan", "--no-progress", "--set", "scan.learning_rates=[0.05,0.005]", "--set", "scan.seeds=[0]",
+            "--set", "scan.episodes=3", "--set", "kwargs.learning_starts=200"]  # fmt: skip
+    cli.main(argv)
+    capsys.readouterr()
+    scan = json.loads((out / "scan.json").read_text())
+    members = scan["members"]
+    assert [m["member"] for m in members] == ["0.05-s0", "0.005-s0"]
+    best = min(members, key=lambda m: m["return_mean"])
+    assert scan["best"] == best["member"] and [m["best"] for m in members].count(True) == 1
+    assert (out / "final.zip").read_bytes() == (out / "scan" / best["member"] / "final.zip").read_bytes()
+    assert json.loads((out / "adversary.json").read_text())["scan_member"] == best["member"]
+    lines = (out / "scan.csv").read_text().splitlines()
+    assert lines[0].startswith("member,learning_rate,seed,return_mean") and len(lines) == 3
+    for m in members:
+        doc = json.loads((out / "scan" / m["member"] / "eval.json").read_text())
+        assert doc["summary"]["return_mean"] == m["return_mean"] and doc["config"]["attack"] == "policy"
+        assert json.loads((out / "scan" / m["member"] / "config.json").read_text())["recipe"]["kwargs"]["learning_rate"] == m["learning_rate"]
+    # Resumed: finished members are neither trained nor evaluated again.
+    stamps = {p: p.stat().st_mtime_ns for p in out.glob("scan/*/*") if p.is_file()}
+    cli.main(argv + ["--resume"])
+    assert json.loads(capsys.readouterr().out)["best"] == best["member"]
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
