@@ -21,6 +21,8 @@ __all__ = [
     "forced_sequences",
     "forced_box_sequences",
     "critical_choice",
+    "poisson_level_weights",
+    "MAX_LEVELS",
     "__version__",
 ]
 
@@ -316,3 +318,12 @@ def forced_box_sequences(
 
 def critical_choice(damages: list[float], delta: float) -> int | None:
     """The index of the first largest damage if it exceeds ``delta``, else ``None``."""
+
+# --- RAD-CHT ------------------------------------------------------------------
+
+MAX_LEVELS: int
+
+def poisson_level_weights(k: int) -> list[float]:
+    """The weights over levels ``0..k-1`` of a level-``k`` player: Poisson(``λ = k - 1``) truncated to
+    ``0..k-1`` and renormalised (``k=3``: ``[.2, .4, .4]``), computed in log space.
+    ``InvalidArgumentError`` (arg ``"k"``) for ``k < 1`` or ``k > MAX_LEVELS``."""

@@ -5,6 +5,8 @@ Subcommands:
     rad bench   the benchmark tables of docs/benchmarks.md
     rad eval    evaluate a trained agent under an attack (docs/eval.md)
     rad train   train DQN, PPO, RAD-DRN, RAD-DRN-util or RAD-PPO from a recipe (docs/train.md)
+    rad attack-train  train a learned adversary against a frozen victim (docs/adversary.md)
+    rad cht     RAD-CHT: alternate agent and adversary levels, then the cross-play matrix (docs/cht.md)
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ def main(argv: list[str] | None = None) -> int:
         "bench": "rad_wrappers.bench.__main__",
         "eval": "rad_wrappers.evaluate",
         "train": "rad_wrappers.train",
+        "attack-train": "rad_wrappers.attack_train",
+        "cht": "rad_wrappers.cht",
     }
     parser = argparse.ArgumentParser(prog="rad", description="Regret-based defense for Gymnasium agents.")
     parser.add_argument("command", choices=sorted(commands), help="what to run; `rad COMMAND --help` for its options")

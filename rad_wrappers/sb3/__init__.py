@@ -6,9 +6,11 @@
 - :class:`RadPPO` (section 4.3): SB3's PPO with a CCER critic and the CCER advantage.
 - :class:`QProxyOracle`: a learned worst-case Q proxy for the minimum reward.
 - :class:`CCERCallback`, :class:`RobustEvalCallback`: regret logging, robust model selection.
+- :class:`CHT` (section 4.4): RAD-CHT, agent and adversary levels; :class:`LevelRegret`, :func:`level_weights`.
 """
 
 from rad_wrappers.sb3.callbacks import CCERCallback, RobustEvalCallback
+from rad_wrappers.sb3.cht import CHT, LevelRegret, level_weights
 from rad_wrappers.sb3.drn import RadDRN, RegretCnnPolicy, RegretMlpPolicy, RegretMultiInputPolicy
 from rad_wrappers.sb3.ppo import RadPPO
 from rad_wrappers.sb3.qproxy import QProxyOracle
@@ -25,4 +27,7 @@ __all__ = [
     "RegretMlpPolicy",
     "RegretCnnPolicy",
     "RegretMultiInputPolicy",
+    "CHT",
+    "LevelRegret",
+    "level_weights",
 ]

@@ -4,10 +4,11 @@
 //! Belaire et al., *Regret-based Defense in Adversarial Reinforcement Learning*
 //! (AAMAS 2024): L∞/L2 balls and projections, neighbourhood sampling
 //! `N(z) = {s : ‖s − z‖_p ≤ ε} ∩ bounds`, the per-step CCER regret reduction,
-//! and the analytic reward oracles used to score neighbours.
+//! the analytic reward oracles used to score neighbours, and RAD-CHT's level weights.
 
 pub mod attack;
 pub mod ball;
+pub mod cht;
 pub mod critical;
 pub mod error;
 pub mod neighbourhood;

@@ -5,6 +5,7 @@
 use pyo3::prelude::*;
 
 mod attack;
+mod cht;
 mod critical;
 mod error;
 mod neighbourhood;
@@ -22,6 +23,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     attack::register(m)?;
     schedule::register(m)?;
     critical::register(m)?;
+    cht::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
