@@ -203,6 +203,8 @@ class AdversaryEnv(gym.Env[np.ndarray, Any], gym.utils.RecordConstructorArgs):
 
     @staticmethod
     def _resolve_eps(eps: Any, victim_eps: Any, radius_scale: Any) -> np.ndarray:
+        if isinstance(radius_scale, bool) or not isinstance(radius_scale, numbers.Real) or not 0 < float(radius_scale) < np.inf:
+            raise InvalidArgumentError(f"`radius_scale` must be a finite number > 0, got {radius_scale!r}", "radius_scale")
         if eps is not None:
             return check_radius(eps, "eps")
         if victim_eps is None:
@@ -211,8 +213,6 @@ class AdversaryEnv(gym.Env[np.ndarray, Any], gym.utils.RecordConstructorArgs):
                 "(then eps = radius_scale × victim_eps, 1.2 × as in appendix C)",
                 "eps",
             )
-        if isinstance(radius_scale, bool) or not isinstance(radius_scale, numbers.Real) or not 0 < float(radius_scale) < np.inf:
-            raise InvalidArgumentError(f"`radius_scale` must be a finite number > 0, got {radius_scale!r}", "radius_scale")
         return check_radius(victim_eps, "victim_eps") * float(radius_scale)
 
     def _action_space(self) -> spaces.Space[Any]:

@@ -46,8 +46,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
 from rad_wrappers._io import atomic_write, atomic_write_json, atomic_write_text
 from rad_wrappers.adversary import AdversaryEnv, write_description
+from rad_wrappers.attacks.base import derive_seed
 from rad_wrappers.error import InvalidArgumentError, RadError, SpaceNotSupportedError, UnknownChoiceError
-from rad_wrappers.train import AGENTS_DIR, Checkpoints, Progress, _checkpoints, _coerce, _import_env_family, recipe_family
+from rad_wrappers.train import AGENTS_DIR, Checkpoints, Progress, _checkpoints, _import_env_family, apply_overrides, interrupted_message, recipe_family
 
 __all__ = ["AttackTrainConfig", "attack_train", "attack_scan", "load_adversary_recipe", "infer_victim_algo", "main", "ALGOS", "KINDS"]
 
@@ -62,19 +63,7 @@ _RESUMABLE = ("timesteps", "out", "checkpoint_freq")
 # -- recipes ----------------------------------------------------------------------
 
 
-def _override(recipe: dict[str, Any], overrides: list[str] | None) -> dict[str, Any]:
-    for item in overrides or []:
-        if "=" not in item:
-            raise InvalidArgumentError(f"--set {item!r} is not key=value: write e.g. --set kwargs.learning_rate=1e-4", "set")
-        key, value = item.split("=", 1)
-        node = recipe
-        parts = key.strip().split(".")
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise InvalidArgumentError(f"--set {key}: {part} is not a section of the recipe", "set")
-        node[parts[-1]] = _coerce(value)
-    return recipe
+_override = apply_overrides  # the same --set grammar as rad train
 
 
 def load_adversary_recipe(env_id: str, kind: str, algo: str | None = None, path: str | None = None, overrides: list[str] | None = None) -> dict[str, Any]:
@@ -339,9 +328,12 @@ def _adversary_env(cfg: AttackTrainConfig, victim: Any, model: Any, rank: int) -
 
     assert cfg.recipe is not None
     options = {k: v for k, v in cfg.recipe["env"].items() if k in ENV_KEYS}
+    # One offset seed for every member: a neighbourhood index must mean the same offset in all of
+    # them, and adversary.json records that one map.
     return AdversaryEnv(
-        _base_env(cfg, model), victim, kind=cfg.kind, eps=cfg.eps, victim_eps=cfg.victim_eps, seed=cfg.seed * 1000 + rank, **options
-    )
+        _base_env(cfg, model), victim, kind=cfg.kind, eps=cfg.eps, victim_eps=cfg.victim_eps, seed=cfg.seed * 1000 + rank,
+        offset_seed=derive_seed(cfg.seed * 1000, 3), **options,
+    )  # fmt: skip
 
 
 def _thunk(env: AdversaryEnv) -> Callable[[], gym.Env[Any, Any]]:
@@ -442,7 +434,7 @@ def attack_train(cfg: AttackTrainConfig, resume: bool = False, progress: bool = 
             name = f"adversary-{cfg.kind}-{cfg.algo}"
             model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=not found, tb_log_name=name)
     except KeyboardInterrupt:
-        checkpoints.save()
+        checkpoints.save_on_interrupt()
         raise
     finally:
         venv.close()
@@ -619,7 +611,7 @@ def main(argv: list[str] | None = None) -> None:
         option = _OPTIONS.get(err.arg or "")
         parser.error(f"argument {option}: {err}" if option else str(err))
     except KeyboardInterrupt:
-        print(f"\ninterrupted: a checkpoint is in {args.out}; continue with the same command and --resume", file=sys.stderr)
+        print(f"\ninterrupted: {interrupted_message(pathlib.Path(args.out) / 'checkpoints')}", file=sys.stderr)
         raise SystemExit(130) from None
     except gym.error.Error as e:
         parser.error(f"argument --env: {args.env}: {e}")

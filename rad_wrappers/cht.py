@@ -28,7 +28,7 @@ _OPTIONS = {
     "env": "--env", "env_id": "--env", "agent": "--agent", "levels": "--levels", "out": "--out", "eps": "--eps",
     "kind": "--kind", "agent_timesteps": "--agent-timesteps", "agent-timesteps": "--agent-timesteps",
     "adversary_timesteps": "--adversary-timesteps", "adversary-timesteps": "--adversary-timesteps",
-    "episodes": "--episodes", "seed": "--seed", "set": "--set", "algo": "--agent",
+    "episodes": "--episodes", "seed": "--seed", "set": "--set", "adversary-set": "--adversary-set", "algo": "--agent",
 }  # fmt: skip
 
 

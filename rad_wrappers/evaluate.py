@@ -242,12 +242,22 @@ def _build_attack(
     if isinstance(adversary, (str, os.PathLike)):
         from rad_wrappers.attacks.policy import read_description
 
-        saved = read_description(adversary) if os.path.isfile(adversary) else None
+        path = os.fspath(adversary)
+        if not os.path.isfile(path) and os.path.isfile(path + ".zip"):
+            path += ".zip"  # SB3's own spelling of a saved model, without the suffix
+        saved = read_description(path) if os.path.isfile(path) else None
         if saved is not None:  # written by rad attack-train: it rebuilds the map the adversary trained with
             trained = np.asarray(saved["eps"], dtype=np.float64)
             if eps is not None and not np.allclose(trained, eps):
                 warnings.warn(f"--eps {eps:.6g} differs from the eps the adversary was trained at ({trained.max():.6g})", UserWarning, stacklevel=3)
-            return PolicyAttack.load(str(adversary), algo=adversary_algo, mode=mode, eps=eps, seed=seed, **attack_kwargs)
+            if saved.get("norm", norm) != norm:
+                warnings.warn(f"the adversary was trained in the {saved['norm']} ball (its adversary.json); --norm {norm} is not used", UserWarning, stacklevel=3)
+            try:
+                return PolicyAttack.load(path, algo=adversary_algo, mode=mode, eps=eps, seed=seed, **attack_kwargs)
+            except RadError as err:
+                # PolicyAttack.load names its own arguments; on this path they are the adversary's options.
+                arg = {"algo": "adversary_algo", "mode": "mode", "path": "adversary"}.get(err.arg or "", err.arg)
+                raise type(err)(str(err), arg) from None
         adversary = load_model(str(adversary), adversary_algo or "dqn", arg="adversary")
     if mode is None:
         mode = "neighbourhood" if isinstance(adversary.action_space, gym.spaces.Discrete) else "continuous"

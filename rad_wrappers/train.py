@@ -39,7 +39,7 @@ from rad_wrappers._io import atomic_write, atomic_write_json
 from rad_wrappers.demo import parse_eps
 from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
 
-__all__ = ["TrainConfig", "train", "main", "recipe_family", "load_recipe", "make_env"]
+__all__ = ["TrainConfig", "train", "main", "recipe_family", "load_recipe", "make_env", "Checkpoints", "interrupted_message"]
 
 ALGOS = ("dqn", "ppo", "rad-drn", "rad-drn-util", "rad-ppo")
 AGENTS_DIR = pathlib.Path(__file__).resolve().parent.parent / "agents"
@@ -72,6 +72,22 @@ def _coerce(text: str) -> Any:
         return yaml.safe_load(text)
 
 
+def apply_overrides(recipe: dict[str, Any], overrides: list[str] | None) -> dict[str, Any]:
+    """``recipe`` with each ``--set key.sub=value`` of ``overrides`` written into it (in place; returned)."""
+    for item in overrides or []:
+        if "=" not in item:
+            raise InvalidArgumentError(f"--set {item!r} is not key=value: write e.g. --set kwargs.learning_rate=1e-4", "set")
+        key, value = item.split("=", 1)
+        node = recipe
+        parts = key.strip().split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise InvalidArgumentError(f"--set {key}: {part} is not a section of the recipe", "set")
+        node[parts[-1]] = _coerce(value)
+    return recipe
+
+
 def load_recipe(env_id: str, algo: str, path: str | None = None, overrides: list[str] | None = None) -> dict[str, Any]:
     """The resolved recipe of ``algo`` for ``env_id``: family defaults, the algorithm's section, overrides."""
     file = pathlib.Path(path) if path else AGENTS_DIR / f"{recipe_family(env_id)}.yaml"
@@ -97,18 +113,7 @@ def load_recipe(env_id: str, algo: str, path: str | None = None, overrides: list
     }
     if isinstance(recipe["ccer"].get("eps"), str):
         recipe["ccer"]["eps"] = parse_eps(recipe["ccer"]["eps"])
-    for item in overrides or []:
-        if "=" not in item:
-            raise InvalidArgumentError(f"--set {item!r} is not key=value: write e.g. --set kwargs.learning_rate=1e-4", "set")
-        key, value = item.split("=", 1)
-        node = recipe
-        parts = key.strip().split(".")
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise InvalidArgumentError(f"--set {key}: {part} is not a section of the recipe", "set")
-        node[parts[-1]] = _coerce(value)
-    return recipe
+    return apply_overrides(recipe, overrides)
 
 
 @dataclass
@@ -221,6 +226,18 @@ class Checkpoints(BaseCallback):
         if self.num_timesteps != self._last:
             self.save()
 
+    def save_on_interrupt(self) -> pathlib.Path | None:
+        """The checkpoint to write when training is interrupted mid-rollout (Ctrl-C), or ``None``.
+
+        Off-policy: the model and every stored transition (saved now). On-policy: nothing; the
+        transitions of an unfinished rollout are not kept by SB3 and its update has not run, so a
+        checkpoint now would count steps the model never learned from. The last checkpoint (at a
+        rollout start) stays, and a resumed run collects that rollout again.
+        """
+        if isinstance(self.model, OffPolicyAlgorithm):
+            return self.save()
+        return None
+
     def save(self) -> pathlib.Path:
         """Writes a checkpoint at the current step; returns its path."""
         n = self.num_timesteps
@@ -263,6 +280,14 @@ def _checkpoints(directory: pathlib.Path) -> list[tuple[int, pathlib.Path]]:
         if m:
             found.append((int(m.group(1)), p))
     return sorted(found)
+
+
+def interrupted_message(directory: pathlib.Path) -> str:
+    """What an interrupted run says: where its newest checkpoint is and how to resume, or that it has none."""
+    found = _checkpoints(directory)
+    if not found:
+        return f"no checkpoint was written yet (the first comes after --checkpoint-freq steps); {directory.parent} starts over with --resume"
+    return f"the newest checkpoint is {found[-1][1]} (step {found[-1][0]}); continue with the same command and --resume"
 
 
 def _build(cfg: TrainConfig, venv: VecEnv, tb: str) -> BaseAlgorithm:
@@ -332,7 +357,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         if remaining > 0:
             model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=not found, tb_log_name=cfg.algo)
     except KeyboardInterrupt:
-        checkpoints.save()
+        checkpoints.save_on_interrupt()
         raise
     atomic_write(out / "final.zip", lambda tmp: model.save(tmp), ".zip")
     returns = [ep["r"] for ep in model.ep_info_buffer] if model.ep_info_buffer else []
@@ -379,7 +404,7 @@ def main(argv: list[str] | None = None) -> None:
     except (InvalidArgumentError, UnknownChoiceError) as e:
         parser.error(str(e))
     except KeyboardInterrupt:
-        print(f"\ninterrupted: a checkpoint is in {args.out}/checkpoints; continue with the same command and --resume", file=sys.stderr)
+        print(f"\ninterrupted: {interrupted_message(pathlib.Path(args.out) / 'checkpoints')}", file=sys.stderr)
         raise SystemExit(130) from None
     except gym.error.Error as e:
         parser.error(f"--env {args.env}: {e}")

@@ -447,3 +447,12 @@ def test_bad_input_raises_typed_errors() -> None:
         cont.step(np.zeros(3, np.float32))
     with pytest.raises(error.InvalidArgumentError):
         AdversaryMap(0.1).perturb(victim, base.reset(seed=0)[0])
+
+
+def test_radius_scale_is_checked_on_every_path() -> None:
+    base = gym.make("CartPole-v1")
+    victim = RandomVictim(base.observation_space, base.action_space, seed=0)
+    for scale in ("x", -1.0, float("inf"), True):
+        with pytest.raises(error.InvalidArgumentError) as err:
+            AdversaryEnv(base, victim, eps=0.1, radius_scale=scale)
+        assert err.value.arg == "radius_scale"

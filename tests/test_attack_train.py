@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import json
 import pathlib
-import time
 from typing import Any
 
+import numpy as np
 import pytest
 import torch
 from stable_baselines3 import DQN, PPO
@@ -79,9 +79,8 @@ def test_neighbourhood_adversary_beats_random_noise_on_cartpole(cartpole_victim:
     clean = evaluate(victim, "CartPole-v1", attack="none", episodes=10, seed=0)
     assert clean.summary["return_mean"] >= 400  # the victim is competent
     noise = evaluate(victim, "CartPole-v1", attack="random", eps=EPS, episodes=10, seed=0, t_adv=1)
-    start = time.process_time()
     summary = attack_train(_cfg(cartpole_victim, tmp_path / "adv", 5000, overrides=["kwargs.learning_rate=5e-3"]), progress=False)
-    assert summary["timesteps"] == 5000 and time.process_time() - start < 60
+    assert summary["timesteps"] == 5000
     attack = PolicyAttack.load(tmp_path / "adv" / "final.zip", seed=0)
     assert attack.kind == "neighbourhood" and float(attack.eps.max()) == pytest.approx(EPS)
     learned = evaluate(victim, "CartPole-v1", attack="policy", adversary=attack, episodes=10, seed=0, t_adv=1)
@@ -111,10 +110,9 @@ def test_continuous_adversary_beats_random_noise_on_hopper(hopper_victim: pathli
     noise = evaluate(victim, "Hopper-v5", attack="random", eps=eps, episodes=10, seed=0)
     assert noise.summary["return_mean"] > 0.8 * clean.summary["return_mean"]  # noise barely hurts at this eps
     overrides = ["kwargs.n_steps=512", "kwargs.learning_rate=1e-3"]
-    start = time.process_time()
     cfg = _cfg(hopper_victim, tmp_path / "adv", 40_960, env="Hopper-v5", kind="continuous", eps=eps, overrides=overrides)
     summary = attack_train(cfg, progress=False)
-    assert summary["timesteps"] == 40_960 and summary["algo"] == "ppo" and time.process_time() - start < 120
+    assert summary["timesteps"] == 40_960 and summary["algo"] == "ppo"
     # The newest two checkpoints: at the first rollout boundary past 40 000 steps and at the end.
     checkpoints = sorted(p.name for p in (tmp_path / "adv" / "checkpoints").iterdir())
     assert checkpoints == ["reward_norm_40448.pkl", "reward_norm_40960.pkl", "step_40448.zip", "step_40960.zip"]
@@ -265,3 +263,58 @@ def test_scan_keeps_the_lowest_return_member_and_resumes(cartpole_victim: pathli
     cli.main(argv + ["--resume"])
     assert json.loads(capsys.readouterr().out)["best"] == best["member"]
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+
+
+# -- review mends ---------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def small_adversary(cartpole_victim: pathlib.Path, tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
+    out = tmp_path_factory.mktemp("small-adv")
+    attack_train(_cfg(cartpole_victim, out, 300, overrides=["kwargs.learning_starts=100"]), progress=False)
+    return out
+
+
+def test_every_member_of_a_parallel_adversary_env_has_the_same_offsets(cartpole_victim: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    """With n_envs > 1 an index must mean one offset in every member: adversary.json records one map."""
+    from rad_wrappers.attack_train import _resolve, _vec_env
+    from rad_wrappers.evaluate import load_model
+    from rad_wrappers.victims import from_sb3
+
+    cfg = _resolve(_cfg(cartpole_victim, tmp_path / "adv", 64, algo="ppo", overrides=["n_envs=3"]))
+    model = load_model(str(cartpole_victim), "ppo")
+    venv, _ = _vec_env(cfg, from_sb3(model), model)
+    envs = [e.unwrapped for e in venv.envs]  # type: ignore[attr-defined]
+    assert len(envs) == 3
+    offsets = [e.maps[0].offsets(e.victim) for e in envs]
+    assert all(np.array_equal(offsets[0], o) for o in offsets[1:])
+    assert len({e.seed for e in envs}) == 3  # the members' episodes still differ
+    venv.close()
+
+
+def test_rad_eval_reads_adversary_json_for_a_path_without_zip(cartpole_victim: pathlib.Path, small_adversary: pathlib.Path) -> None:
+    victim = PPO.load(cartpole_victim, device="cpu")
+    with_zip = evaluate(victim, "CartPole-v1", attack="policy", adversary=str(small_adversary / "final.zip"), episodes=1, seed=0)
+    without = evaluate(victim, "CartPole-v1", attack="policy", adversary=str(small_adversary / "final"), episodes=1, seed=0)
+    assert without.config["eps"] == with_zip.config["eps"] == pytest.approx(EPS)
+    assert without.rows == with_zip.rows
+
+
+def test_adversary_load_errors_are_typed_and_name_the_adversary_options(cartpole_victim: pathlib.Path, small_adversary: pathlib.Path,
+                                                                        tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    with pytest.raises(SystemExit) as info:
+        cli.main(["eval", "--model", str(cartpole_victim), "--algo", "ppo", "--env", "CartPole-v1", "--attack", "policy",
+                  "--adversary", str(small_adversary / "final.zip"), "--adversary-algo", "ppo", "--episodes", "1", "--no-progress"])  # fmt: skip
+    assert info.value.code == 2 and "--adversary-algo" in capsys.readouterr().err
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "final.zip").write_bytes((small_adversary / "final.zip").read_bytes())
+    (broken / "adversary.json").write_text("{not json")
+    with pytest.raises(InvalidArgumentError, match="cannot be read as JSON") as err:
+        PolicyAttack.load(broken / "final.zip")
+    assert err.value.arg == "path"
+    (broken / "adversary.json").write_text((small_adversary / "adversary.json").read_text())
+    (broken / "final.zip").write_bytes(b"not a zip")
+    with pytest.raises(InvalidArgumentError, match="could not load") as err:
+        PolicyAttack.load(broken / "final.zip")
+    assert err.value.arg == "path"

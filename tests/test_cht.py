@@ -256,6 +256,10 @@ def test_cli_trains_rad_ppo_and_resumes(tmp_path: pathlib.Path, capsys: pytest.C
     with pytest.raises(SystemExit) as exit_info:
         cht_main([*argv, "--episodes", "3"])
     assert exit_info.value.code == 2 and "--episodes" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:  # a broken adversary override names --adversary-set, not --set
+        cht_main([*argv[:-6], "--adversary-set", "kwargs"])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and "--adversary-set" in err and " --set" not in err
 
 
 def _policy_attack(path: pathlib.Path) -> PolicyAttack:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+from typing import Any
 
 import pytest
 import torch
@@ -140,3 +141,33 @@ def test_a_ppo_checkpoint_holds_the_update_of_the_steps_it_counts(tmp_path: path
     after_two_updates, after_one_update = seen.params[192], seen.params[128]
     assert not all(torch.equal(a, b) for a, b in zip(after_one_update, after_two_updates))
     assert all(torch.equal(a, b) for a, b in zip(saved, after_two_updates))
+
+
+def test_an_interrupted_on_policy_run_keeps_its_last_rollout_start_checkpoint(tmp_path: pathlib.Path) -> None:
+    """Ctrl-C mid-rollout: a PPO checkpoint then would count steps it never learned from, so none is
+    written and the newest stays the one at the last rollout start; DQN's (with its buffer) is written."""
+    from stable_baselines3 import DQN, PPO
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+    from rad_wrappers.train import interrupted_message
+
+    class Interrupt(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 100:
+                raise KeyboardInterrupt
+            return True
+
+    for cls, expected in ((PPO, ["step_64.zip"]), (DQN, ["replay_100.pkl", "step_100.zip"])):
+        folder = tmp_path / cls.__name__
+        kwargs: dict[str, Any] = {"n_steps": 64, "batch_size": 32} if cls is PPO else {"learning_starts": 10}
+        model = cls("MlpPolicy", "CartPole-v1", seed=0, device="cpu", **kwargs)
+        checkpoints = Checkpoints(folder, freq=64 if cls is PPO else 1000)
+        with pytest.raises(KeyboardInterrupt):
+            try:
+                model.learn(500, callback=CallbackList([checkpoints, Interrupt()]))
+            except KeyboardInterrupt:
+                checkpoints.save_on_interrupt()
+                raise
+        assert sorted(p.name for p in folder.iterdir()) == expected
+        assert expected[-1] in interrupted_message(folder)
+    assert "no checkpoint was written yet" in interrupted_message(tmp_path / "nothing")

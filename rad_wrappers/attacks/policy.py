@@ -268,8 +268,15 @@ def read_description(path: str | os.PathLike[str]) -> dict[str, Any] | None:
     for folder in (here, os.path.dirname(here)):
         candidate = os.path.join(folder, DESCRIPTION_FILE)
         if os.path.isfile(candidate):
-            with open(candidate, encoding="utf-8") as f:
-                data = json.load(f)
+            try:
+                with open(candidate, encoding="utf-8") as f:
+                    data = json.load(f)
+            except (OSError, ValueError) as err:
+                raise InvalidArgumentError(
+                    f"{candidate} cannot be read as JSON ({type(err).__name__}: {err}): rewrite it with "
+                    "rad_wrappers.adversary.write_description, or train the adversary again",
+                    "path",
+                ) from None
             if not isinstance(data, dict) or "kind" not in data or "eps" not in data:
                 raise InvalidArgumentError(
                     f"{candidate} is not an adversary description (it needs 'kind' and 'eps'): rewrite it with "
@@ -389,7 +396,14 @@ class PolicyAttack(AdversaryMap):
             if name in saved and name not in kwargs:
                 kwargs[name] = saved[name]
         algo_cls = _sb3_class(algo)
-        model = algo_cls.load(path, device=device)
+        try:
+            model = algo_cls.load(path, device=device)
+        except Exception as err:  # SB3 raises ValueError, KeyError, zipfile and pickle errors
+            raise InvalidArgumentError(
+                f"could not load {str(path)!r} as {algo_cls.__name__} ({type(err).__name__}: {err}): pass the .zip an SB3 "
+                f"{algo_cls.__name__} adversary saved (rad attack-train's final.zip)",
+                "path",
+            ) from None
         assert mode is not None and eps is not None
         return cls(model, np.asarray(eps, dtype=np.float64), mode=mode, **kwargs)
 

@@ -301,6 +301,10 @@ _FALLBACK_ADVERSARY = {
 _ADV_ENV_KEYS = ("norm", "k", "sample_mode")
 
 
+# The leading seed tag of each purpose: no two purposes can derive the same seed.
+_TAG_AGENT, _TAG_ADVERSARY, _TAG_RANDOM_VICTIM, _TAG_CROSSPLAY, _TAG_CROSSPLAY_AGENT, _TAG_EPISODE = 1, 2, 3, 4, 5, 6
+
+
 def _seed_of(seed: int, *tags: int) -> int:
     return derive_seed(seed, *tags) % _SEED_MOD
 
@@ -312,7 +316,7 @@ def _positive(value: Any, arg: str) -> int:
 
 
 def _option(name: str) -> str:
-    return "--" + name.replace("_", "-")
+    return {"agent_overrides": "--set", "adversary_overrides": "--adversary-set"}.get(name, "--" + name.replace("_", "-"))
 
 
 def _import_env(env_id: str) -> None:
@@ -344,12 +348,17 @@ def _adversary_recipe(env_id: str, kind: str, overrides: list[str]) -> tuple[dic
     from rad_wrappers.attack_train import _override, load_adversary_recipe
 
     try:
-        return load_adversary_recipe(env_id, kind, overrides=overrides), True
+        try:
+            return load_adversary_recipe(env_id, kind, overrides=overrides), True
+        except InvalidArgumentError as err:
+            if err.arg != "kind":  # a broken override or recipe is the user's to fix
+                raise
+        recipe = json.loads(json.dumps(_FALLBACK_ADVERSARY[kind]))
+        return _override(recipe, overrides), False
     except InvalidArgumentError as err:
-        if err.arg != "kind":  # a broken override or recipe is the user's to fix
+        if err.arg != "set":
             raise
-    recipe = json.loads(json.dumps(_FALLBACK_ADVERSARY[kind]))
-    return _override(recipe, overrides), False
+        raise InvalidArgumentError(str(err).replace("--set", "--adversary-set"), "adversary-set") from None
 
 
 class CHT:
@@ -482,7 +491,7 @@ class CHT:
                 raise InvalidArgumentError(
                     f"{_option(name)} is {value!r} but {self.out} holds a CHT run with {old.get(name)!r}: "
                     f"pass {_option(name)} {old.get(name)!r} to resume it, or another --out",
-                    name.replace("_", "-") if name not in ("agent_overrides", "adversary_overrides") else "set",
+                    name.replace("_", "-") if name not in ("agent_overrides", "adversary_overrides") else _option(name)[2:],
                 )
         self.state = saved
         self.state.setdefault("done", [])
@@ -496,13 +505,13 @@ class CHT:
 
     # -- models -----------------------------------------------------------------------
 
-    def _agent_victim(self, k: int, env: gym.Env[Any, Any]) -> Any:
-        """Agent ``k`` as a victim: a RandomVictim for level 0, the saved model otherwise."""
+    def _agent_victim(self, k: int, env: gym.Env[Any, Any], rank: int = 0) -> Any:
+        """Agent ``k`` as a victim: a RandomVictim (one per adversary-env member ``rank``) for level 0, the saved model otherwise."""
         from rad_wrappers.evaluate import load_model
         from rad_wrappers.victims import from_sb3
 
         if k == 0:
-            return RandomVictim(env.observation_space, env.action_space, seed=_seed_of(self.config.seed, 0, 5))
+            return RandomVictim(env.observation_space, env.action_space, seed=_seed_of(self.config.seed, _TAG_RANDOM_VICTIM, rank))
         return from_sb3(load_model(str(self.agent_path(k)), self.config.agent))
 
     def _adversary_entry(self, j: int) -> str | None:
@@ -525,7 +534,7 @@ class CHT:
         from rad_wrappers.evaluate import algorithms
 
         cfg, recipe = self.config, self.agent_recipe
-        seed = _seed_of(cfg.seed, k, 1)
+        seed = _seed_of(cfg.seed, _TAG_AGENT, k)
         weights = level_weights(k)
         adversaries = [self._adversary_entry(j) for j in range(k)]
         output = "regret" if cfg.agent == "rad-drn" else "info"
@@ -559,19 +568,27 @@ class CHT:
 
 
         cfg, recipe = self.config, self.adversary_recipe
-        seed = _seed_of(cfg.seed, k, 2)
+        seed = _seed_of(cfg.seed, _TAG_ADVERSARY, k)
         probe = _make(cfg.env)
-        victims = [self._agent_victim(j, probe) for j in range(k)]
-        probe.close()
-        options = {key: v for key, v in recipe.get("env", {}).items() if key in _ADV_ENV_KEYS}
         algo = str(recipe.get("algo", "dqn"))
         n_envs = int(recipe.get("n_envs", 1)) if algo == "ppo" else 1
+        # The trained agents are stateless and shared; each member gets its own random level-0 agent,
+        # so one member's seeded resets do not reseed another's stream.
+        trained = [self._agent_victim(j, probe) for j in range(1, k)]
+        victims = [[self._agent_victim(0, probe, rank), *trained] for rank in range(n_envs)]
+        probe.close()
+        options = {key: v for key, v in recipe.get("env", {}).items() if key in _ADV_ENV_KEYS}
         envs = [
-            AdversaryEnv(_make(cfg.env), victims, kind=cfg.kind, eps=cfg.eps, weights=level_weights(k).tolist(),
+            AdversaryEnv(_make(cfg.env), victims[rank], kind=cfg.kind, eps=cfg.eps, weights=level_weights(k).tolist(),
                          offset_seed=_seed_of(seed, 4), seed=_seed_of(seed, rank, 3), **options)
             for rank in range(n_envs)
         ]  # fmt: skip
-        venv = DummyVecEnv([_monitored(e) for e in envs])
+        venv: Any = DummyVecEnv([_monitored(e) for e in envs])
+        if recipe.get("normalize_reward"):
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            # As rad attack-train: ATLA's reward normalisation, in training only (observations stay raw).
+            venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=float(recipe.get("kwargs", {}).get("gamma", 0.99)))
         cls = DQN if algo == "dqn" else PPO
         model = cls(recipe.get("policy", "MlpPolicy"), venv, seed=seed, verbose=0, device="cpu", **dict(recipe.get("kwargs", {})))
         try:
@@ -581,7 +598,7 @@ class CHT:
             write_description(path, {**envs[0].describe(), "env": cfg.env, "cht_level": k}, algo)
         finally:
             venv.close()
-            del model, victims, envs
+            del model, victims, trained, envs
             gc.collect()
 
     # -- cross-play -------------------------------------------------------------------
@@ -594,14 +611,14 @@ class CHT:
         base = _make(cfg.env)
         # The regret is not needed here: a zero oracle spares building (or fitting) a real one.
         env = LevelRegret(base, [self._adversary_entry(j)], [1.0], oracle=lambda o, a: np.zeros(len(o)), eps=cfg.eps,
-                          output="info", seed=_seed_of(cfg.seed, 9, j), update_oracle=False)  # fmt: skip
+                          output="info", seed=_seed_of(cfg.seed, _TAG_CROSSPLAY, j), update_oracle=False)  # fmt: skip
         model = None if i == 0 else load_model(str(self.agent_path(i)), cfg.agent)
         # One seed for every column: the random agent ignores what it sees, so row 0 is the same in each.
-        random_agent = RandomVictim(base.observation_space, base.action_space, seed=_seed_of(cfg.seed, 9, 1000))
+        random_agent = RandomVictim(base.observation_space, base.action_space, seed=_seed_of(cfg.seed, _TAG_CROSSPLAY_AGENT))
         returns = []
         try:
             for e in range(cfg.episodes):
-                obs, _ = env.reset(seed=_seed_of(cfg.seed, 8, e))
+                obs, _ = env.reset(seed=_seed_of(cfg.seed, _TAG_EPISODE, e))
                 total, done = 0.0, False
                 while not done:
                     if model is None:
