@@ -15,7 +15,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import rad_wrappers.envs as E
 from rad_wrappers import _core, error
-from rad_wrappers.attacks import PolicyAttack
+from rad_wrappers.attacks import PolicyAttack, RandomAttack
 from rad_wrappers.cht import main as cht_main
 from rad_wrappers.evaluate import load_model
 from rad_wrappers.oracles import CallableOracle
@@ -84,6 +84,25 @@ def test_per_episode_draws_match_the_weights() -> None:
     # A seeded reset replays its draw.
     a = [env.reset(seed=s)[1]["adversary_level"] for s in range(30)]
     assert a == [env.reset(seed=s)[1]["adversary_level"] for s in range(30)]
+
+
+def test_one_adversary_perturbs_a_whole_episode() -> None:
+    """The level is drawn at reset and kept for every step; the perturbations are that level's
+    (the levels here differ in radius, so a step's perturbation size tells which one acted)."""
+    radii = [0.0, 0.05, 0.3]
+    attacks = [RandomAttack(r, seed=i) for i, r in enumerate(radii)]
+    env = LevelRegret(_road(), attacks, [1 / 3] * 3, oracle=CallableOracle(_road().unwrapped.reward_of, exact=True), eps=EPS, seed=3)
+    levels_seen = set()
+    for episode in range(30):
+        obs, info = env.reset(seed=episode)
+        level, done, steps = info["adversary_level"], False, 0
+        levels_seen.add(level)
+        while not done and steps < 50:
+            assert np.abs(obs - info["true_obs"]).max() <= radii[level] + 1e-9
+            obs, _, terminated, truncated, info = env.step(env.action_space.sample())
+            assert info["adversary_level"] == level
+            done, steps = terminated or truncated, steps + 1
+    assert levels_seen == {0, 1, 2}
 
 
 # -- LevelRegret -------------------------------------------------------------------------
