@@ -155,6 +155,24 @@ class Attack(ABC):
             Raw observations shaped and typed like ``obs``, inside the raw bounds and inside the
             ``eps``-ball of ``obs`` in the victim's policy space.
         """
+        if target is not None and not self.targeted_capable:
+            raise InvalidArgumentError(f"{type(self).__name__} is untargeted: call perturb without `target`", "target")
+        checked: list[torch.Tensor | None] = []
+
+        def point(threat: Threat, centre: np.ndarray, batch: np.ndarray) -> np.ndarray:
+            checked.append(None if target is None else self._check_target(victim, target, batch.shape[0]))
+            return self._attack(victim, threat, centre, batch, checked[0])
+
+        batch, out, single = self._perturb_with(victim, obs, point)
+        self.last_info = self._report(victim, batch, out, checked[0])
+        return out[0] if single else out
+
+    def _perturb_with(
+        self, victim: Victim, obs: Any, point: Any
+    ) -> tuple[np.ndarray, np.ndarray, bool]:
+        """The steps every attack shares: check the victim and ``obs``, map the batch into the policy
+        space, ask ``point(threat, centre, batch)`` for the policy-space points, project them into the
+        threat set and map them back to raw observations. Returns ``(batch, out, single)``."""
         if not isinstance(victim, Victim):
             raise InvalidArgumentError(
                 f"`victim` is a {type(victim).__name__}: wrap the agent with rad_wrappers.victims.from_sb3 or TorchVictim", "victim"
@@ -162,17 +180,11 @@ class Attack(ABC):
         single = np.asarray(obs).shape == victim.obs_shape
         batch = self._check_raw(victim, obs)
         n = batch.shape[0]
-        if target is not None and not self.targeted_capable:
-            raise InvalidArgumentError(f"{type(self).__name__} is untargeted: call perturb without `target`", "target")
-        target_t = None if target is None else self._check_target(victim, target, n)
         threat = self._threat_for(victim)
         raw_flat = np.ascontiguousarray(batch.reshape(n, threat.dim))
         centre = np.ascontiguousarray(victim.to_policy_space(batch).reshape(n, threat.dim))
-        z = self._attack(victim, threat, centre, batch, target_t)
-        z = threat.project(centre, z)
-        out = threat.to_raw(raw_flat, z).reshape(batch.shape)
-        self.last_info = self._report(victim, batch, out, target_t)
-        return out[0] if single else out
+        z = threat.project(centre, point(threat, centre, batch))
+        return batch, threat.to_raw(raw_flat, z).reshape(batch.shape), single
 
     def reseed(self, seed: int | None) -> None:
         """Restart every random stream from ``seed`` (``None``: fresh entropy)."""

@@ -156,18 +156,7 @@ class AdversaryMap(Attack):
         Returns:
             Raw observations shaped and typed like ``obs``, inside the bounds and the ``eps``-ball.
         """
-        if not isinstance(victim, Victim):
-            raise InvalidArgumentError(
-                f"`victim` is a {type(victim).__name__}: wrap the agent with rad_wrappers.victims.from_sb3 or TorchVictim", "victim"
-            )
-        single = np.asarray(obs).shape == victim.obs_shape
-        batch = self._check_raw(victim, obs)
-        n = batch.shape[0]
-        threat = self._threat_for(victim)
-        raw_flat = np.ascontiguousarray(batch.reshape(n, threat.dim))
-        centre = np.ascontiguousarray(victim.to_policy_space(batch).reshape(n, threat.dim))
-        z = threat.project(centre, self._point(victim, threat, centre, actions))
-        out = threat.to_raw(raw_flat, z).reshape(batch.shape)
+        _, out, single = self._perturb_with(victim, obs, lambda threat, centre, batch: self._point(victim, threat, centre, actions))
         return out[0] if single else out
 
     def offsets(self, victim: Victim) -> np.ndarray:
