@@ -220,7 +220,8 @@ def _positive_int(value: Any, arg: str) -> int:
 
 
 def _build_attack(
-    name: str, eps: float | None, norm: str, seed: int, attack_kwargs: dict[str, Any], adversary: Any, adversary_algo: Any, adversary_mode: str
+    name: str, eps: float | None, norm: str, seed: int, attack_kwargs: dict[str, Any], adversary: Any, adversary_algo: Any, adversary_mode: str,
+    normalised: bool | None = None,
 ) -> Any:
     from rad_wrappers.attacks import FGSM, MAD, PGD, PolicyAttack, RandomAttack
 
@@ -250,6 +251,14 @@ def _build_attack(
             trained = np.asarray(saved["eps"], dtype=np.float64)
             if eps is not None and not np.allclose(trained, eps):
                 warnings.warn(f"--eps {eps:.6g} differs from the eps the adversary was trained at ({trained.max():.6g})", UserWarning, stacklevel=3)
+            trained_normalised = saved.get("vec_normalize") is not None
+            if normalised is not None and "vec_normalize" in saved and trained_normalised != normalised:
+                raise InvalidArgumentError(
+                    f"the adversary was trained against a victim {'under' if trained_normalised else 'without'} VecNormalize "
+                    f"({saved.get('vec_normalize')}), so its eps is in {'normalised' if trained_normalised else 'raw'} units: "
+                    f"{'pass that --vec-normalize' if trained_normalised else 'leave --vec-normalize out'}",
+                    "vec_normalize",
+                )
             if saved.get("norm", norm) != norm:
                 warnings.warn(f"the adversary was trained in the {saved['norm']} ball (its adversary.json); --norm {norm} is not used", UserWarning, stacklevel=3)
             try:
@@ -555,7 +564,7 @@ def evaluate(
     base = make_env(env_id, model.observation_space, **(env_kwargs or {}))
     try:
         _check_env_fits(base, model, env_id)
-        atk = _build_attack(attack, eps, norm, seed, dict(attack_kwargs or {}), adversary, adversary_algo, adversary_mode)
+        atk = _build_attack(attack, eps, norm, seed, dict(attack_kwargs or {}), adversary, adversary_algo, adversary_mode, victim.normalised)
         if attack == "policy":  # the adversary's own radius and norm when it brought them
             eps, norm = float(np.max(atk.eps)), atk.norm
         options = {"beta": beta, "budget": budget, "m": m, "n": n, "delta": delta, "max_sequences": max_sequences}

@@ -318,3 +318,29 @@ def test_adversary_load_errors_are_typed_and_name_the_adversary_options(cartpole
     with pytest.raises(InvalidArgumentError, match="could not load") as err:
         PolicyAttack.load(broken / "final.zip")
     assert err.value.arg == "path"
+
+
+def test_rad_eval_refuses_an_adversary_trained_in_other_units(cartpole_victim: pathlib.Path, small_adversary: pathlib.Path,
+                                                              tmp_path: pathlib.Path) -> None:  # fmt: skip
+    """An adversary trained against a victim under VecNormalize has its eps in normalised units: evaluating it
+    without the statistics (or the reverse) is refused, naming --vec-normalize."""
+    import shutil
+
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    copied = tmp_path / "adv"
+    shutil.copytree(small_adversary, copied)
+    described = json.loads((copied / "adversary.json").read_text())
+    assert described["vec_normalize"] is None
+    stats = tmp_path / "vecnormalize.pkl"
+    VecNormalize(DummyVecEnv([lambda: gym.make("CartPole-v1")])).save(str(stats))
+    victim = PPO.load(cartpole_victim, device="cpu")
+    with pytest.raises(InvalidArgumentError) as err:
+        evaluate(victim, "CartPole-v1", attack="policy", adversary=str(copied / "final.zip"), vec_normalize=str(stats), episodes=1)
+    assert err.value.arg == "vec_normalize" and "leave --vec-normalize out" in str(err.value)
+    (copied / "adversary.json").write_text(json.dumps({**described, "vec_normalize": str(stats)}))
+    with pytest.raises(InvalidArgumentError, match="pass that --vec-normalize"):
+        evaluate(victim, "CartPole-v1", attack="policy", adversary=str(copied / "final.zip"), episodes=1)
+    assert evaluate(victim, "CartPole-v1", attack="policy", adversary=str(copied / "final.zip"), vec_normalize=str(stats),
+                    episodes=1).summary["episodes"] == 1  # fmt: skip
