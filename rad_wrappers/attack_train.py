@@ -63,9 +63,6 @@ _RESUMABLE = ("timesteps", "out", "checkpoint_freq")
 # -- recipes ----------------------------------------------------------------------
 
 
-_override = apply_overrides  # the same --set grammar as rad train
-
-
 def load_adversary_recipe(env_id: str, kind: str, algo: str | None = None, path: str | None = None, overrides: list[str] | None = None) -> dict[str, Any]:
     """The resolved ``adversary-<kind>`` recipe for ``env_id``: ``algo``, ``policy``, ``kwargs``, ``n_envs``,
     ``timesteps``, ``env`` (AdversaryEnv options) and ``scan`` (the grid), then the ``--set`` overrides.
@@ -109,7 +106,7 @@ def load_adversary_recipe(env_id: str, kind: str, algo: str | None = None, path:
         "scan": dict(section.get("scan", {}) or {}),
         **algo_section,
     }
-    recipe = _override(recipe, overrides)
+    recipe = apply_overrides(recipe, overrides)
     unknown = sorted(set(recipe["env"]) - set(ENV_KEYS))
     if unknown:
         raise InvalidArgumentError(f"the recipe's env entries {unknown} are not AdversaryEnv options: use {ENV_KEYS}", "set")
@@ -389,6 +386,11 @@ def _algo_class(algo: str) -> type[BaseAlgorithm]:
     return cast(type[BaseAlgorithm], getattr(sb3, algo.upper()))
 
 
+def _identity(cfg: AttackTrainConfig) -> dict[str, Any]:
+    """The keys that open every ``summary.json``: which adversary, against which victim, at which radius."""
+    return {"algo": cfg.algo, "kind": cfg.kind, "env": cfg.env, "victim": cfg.victim, "eps": cfg.eps}
+
+
 def attack_train(cfg: AttackTrainConfig, resume: bool = False, progress: bool = True, callback: BaseCallback | None = None) -> dict[str, Any]:
     """Trains (or resumes) one adversary; returns the summary written to ``summary.json``.
 
@@ -441,11 +443,7 @@ def attack_train(cfg: AttackTrainConfig, resume: bool = False, progress: bool = 
     atomic_write(out / "final.zip", lambda tmp: model.save(tmp), ".zip")
     returns = [ep["r"] for ep in model.ep_info_buffer] if model.ep_info_buffer else []
     summary = {
-        "algo": cfg.algo,
-        "kind": cfg.kind,
-        "env": cfg.env,
-        "victim": cfg.victim,
-        "eps": cfg.eps,
+        **_identity(cfg),
         "timesteps": int(model.num_timesteps),
         "recent_episodes": len(returns),
         # The adversary's reward is the negative of the victim's: its recent returns, negated.
@@ -547,11 +545,7 @@ def attack_scan(cfg: AttackTrainConfig, resume: bool = False, progress: bool = T
     grid = {"learning_rates": lrs, "seeds": seeds, **{k: v for k, v in scan.items() if k not in ("learning_rates", "seeds")}}
     atomic_write_json(out / "scan.json", {"grid": grid, "members": members, "best": members[best]["member"]})
     summary = {
-        "algo": cfg.algo,
-        "kind": cfg.kind,
-        "env": cfg.env,
-        "victim": cfg.victim,
-        "eps": cfg.eps,
+        **_identity(cfg),
         "scan": True,
         "members": len(members),
         "best": members[best]["member"],

@@ -50,6 +50,9 @@ __all__ = [
     "main",
 ]
 
+#: The radius when none is given: the paper's 3/255 (the policy attack takes its adversary's own).
+DEFAULT_EPS = 3 / 255
+
 #: ``--attack`` choices: ``none`` is the clean baseline with the same bookkeeping.
 ATTACKS = ("none", "random", "fgsm", "pgd", "mad", "policy", "timed", "critical")
 
@@ -219,22 +222,26 @@ def _positive_int(value: Any, arg: str) -> int:
     return int(value)
 
 
-def _build_attack(
-    name: str, eps: float | None, norm: str, seed: int, attack_kwargs: dict[str, Any], adversary: Any, adversary_algo: Any, adversary_mode: str,
-    normalised: bool | None = None,
-) -> Any:
-    from rad_wrappers.attacks import FGSM, MAD, PGD, PolicyAttack, RandomAttack
+def _build_attack(name: str, eps: float, norm: str, seed: int, attack_kwargs: dict[str, Any]) -> Any:
+    """Every attack but ``policy`` (:func:`_policy_attack`)."""
+    from rad_wrappers.attacks import FGSM, MAD, PGD, RandomAttack
 
-    radius = 3 / 255 if eps is None else eps  # None: the default (the policy attack takes its adversary's)
     if name in ("none", "random"):
-        return RandomAttack(eps=radius, norm=norm, seed=seed, **attack_kwargs)
+        return RandomAttack(eps=eps, norm=norm, seed=seed, **attack_kwargs)
     if name == "fgsm":
-        return FGSM(eps=radius, norm=norm, seed=seed, **attack_kwargs)
+        return FGSM(eps=eps, norm=norm, seed=seed, **attack_kwargs)
     if name == "mad":
-        return MAD(eps=radius, norm=norm, seed=seed, **attack_kwargs)
-    if name in ("pgd", "timed", "critical"):
-        return PGD(eps=radius, norm=norm, seed=seed, **attack_kwargs)
-    # policy
+        return MAD(eps=eps, norm=norm, seed=seed, **attack_kwargs)
+    return PGD(eps=eps, norm=norm, seed=seed, **attack_kwargs)  # pgd, and the targeted PGD of timed and critical
+
+
+def _policy_attack(
+    eps: float | None, norm: str, seed: int, attack_kwargs: dict[str, Any], adversary: Any, adversary_algo: Any, adversary_mode: str,
+    normalised: bool,
+) -> Any:
+    """The ``policy`` attack: ``adversary`` (a model, a saved path or a PolicyAttack); ``eps`` ``None``: the adversary's own."""
+    from rad_wrappers.attacks import PolicyAttack
+
     if adversary is None:
         raise InvalidArgumentError("the policy attack needs a trained adversary: pass its path (and its algorithm)", "adversary")
     if isinstance(adversary, PolicyAttack):
@@ -244,15 +251,10 @@ def _build_attack(
         from rad_wrappers.attacks.policy import read_description
 
         path = os.fspath(adversary)
-        if not os.path.isfile(path) and os.path.isfile(path + ".zip"):
-            path += ".zip"  # SB3's own spelling of a saved model, without the suffix
-        saved = read_description(path) if os.path.isfile(path) else None
+        saved = read_description(path)  # the folder's adversary.json, for "…/final.zip" and SB3's "…/final" alike
         if saved is not None:  # written by rad attack-train: it rebuilds the map the adversary trained with
-            trained = np.asarray(saved["eps"], dtype=np.float64)
-            if eps is not None and not np.allclose(trained, eps):
-                warnings.warn(f"--eps {eps:.6g} differs from the eps the adversary was trained at ({trained.max():.6g})", UserWarning, stacklevel=3)
             trained_normalised = saved.get("vec_normalize") is not None
-            if normalised is not None and "vec_normalize" in saved and trained_normalised != normalised:
+            if "vec_normalize" in saved and trained_normalised != normalised:
                 raise InvalidArgumentError(
                     f"the adversary was trained against a victim {'under' if trained_normalised else 'without'} VecNormalize "
                     f"({saved.get('vec_normalize')}), so its eps is in {'normalised' if trained_normalised else 'raw'} units: "
@@ -270,7 +272,7 @@ def _build_attack(
         adversary = load_model(str(adversary), adversary_algo or "dqn", arg="adversary")
     if mode is None:
         mode = "neighbourhood" if isinstance(adversary.action_space, gym.spaces.Discrete) else "continuous"
-    return PolicyAttack(adversary, eps=3 / 255 if eps is None else eps, mode=mode, norm=norm, seed=seed, **attack_kwargs)
+    return PolicyAttack(adversary, eps=DEFAULT_EPS if eps is None else eps, mode=mode, norm=norm, seed=seed, **attack_kwargs)
 
 
 def _wrap(
@@ -546,7 +548,7 @@ def evaluate(
     seed = int(seed)
     t_adv = default_t_adv(env_id) if t_adv is None else _positive_int(t_adv, "t_adv")
     if eps is None and attack != "policy":
-        eps = 3 / 255
+        eps = DEFAULT_EPS
     if eps is not None and (isinstance(eps, bool) or not isinstance(eps, numbers.Real) or not math.isfinite(eps) or eps < 0):
         raise InvalidArgumentError(f"`eps` must be a finite number >= 0, got {eps!r}", "eps")
     eps = None if eps is None else float(eps)
@@ -564,9 +566,12 @@ def evaluate(
     base = make_env(env_id, model.observation_space, **(env_kwargs or {}))
     try:
         _check_env_fits(base, model, env_id)
-        atk = _build_attack(attack, eps, norm, seed, dict(attack_kwargs or {}), adversary, adversary_algo, adversary_mode, victim.normalised)
-        if attack == "policy":  # the adversary's own radius and norm when it brought them
-            eps, norm = float(np.max(atk.eps)), atk.norm
+        if attack == "policy":
+            atk = _policy_attack(eps, norm, seed, dict(attack_kwargs or {}), adversary, adversary_algo, adversary_mode, victim.normalised)
+            eps, norm = float(np.max(atk.eps)), atk.norm  # the adversary's own radius and norm when it brought them
+        else:
+            assert eps is not None  # DEFAULT_EPS above
+            atk = _build_attack(attack, eps, norm, seed, dict(attack_kwargs or {}))
         options = {"beta": beta, "budget": budget, "m": m, "n": n, "delta": delta, "max_sequences": max_sequences}
         if attack == "critical":
             from rad_wrappers.attack_wrappers.critical import critic_reward_scale

@@ -342,7 +342,8 @@ def test_policy_attack_load_refuses_what_it_cannot_rebuild(tmp_path: Any) -> Non
         PolicyAttack.load(path)
     write_description(tmp_path, env.describe(), "dqn")
     assert PolicyAttack.load(path).k == 3  # adversary.json one folder up serves checkpoints/
-    assert float(PolicyAttack.load(path, eps=0.05).eps) == 0.05
+    with pytest.warns(UserWarning, match="differs from the eps the adversary was trained at"):
+        assert float(PolicyAttack.load(path, eps=0.05).eps) == 0.05
     with pytest.raises(error.InvalidArgumentError, match="contradicts"):
         PolicyAttack.load(path, mode="continuous")
     with pytest.raises(error.InvalidArgumentError, match="contradicts"):

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from typing import Any
 
 import numpy as np
@@ -350,8 +351,8 @@ class PolicyAttack(AdversaryMap):
         :meth:`~rad_wrappers.adversary.AdversaryEnv.describe` plus ``"algo"``) lies beside the
         ``.zip`` (or one folder up, for ``checkpoints/``), it supplies every argument, so
         ``PolicyAttack.load("runs/adv/final.zip")`` rebuilds the map the adversary trained with.
-        Arguments given here override it (``eps``: evaluate at another radius); a ``mode`` or an
-        ``algo`` that contradicts it is refused.
+        Arguments given here override it (``eps``: evaluate at another radius, with a warning when it
+        differs from the trained one); a ``mode`` or an ``algo`` that contradicts it is refused.
 
         Args:
             path: the ``.zip`` written by ``model.save``.
@@ -372,6 +373,10 @@ class PolicyAttack(AdversaryMap):
         if isinstance(algo, str) and isinstance(saved.get("algo"), str) and algo.lower() != saved["algo"].lower():
             raise InvalidArgumentError(
                 f"`algo` {algo!r} contradicts the adversary's {DESCRIPTION_FILE} (algo {saved['algo']!r}): leave algo out", "algo"
+            )
+        if eps is not None and "eps" in saved and not np.allclose(np.asarray(saved["eps"], dtype=np.float64), eps):
+            warnings.warn(
+                f"eps {np.max(eps):.6g} differs from the eps the adversary was trained at ({np.max(saved['eps']):.6g})", UserWarning, stacklevel=2
             )
         algo = algo if algo is not None else saved.get("algo")
         mode = mode if mode is not None else saved.get("kind")

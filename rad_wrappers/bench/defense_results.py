@@ -57,6 +57,16 @@ def run(task_name: str, timesteps: int, episodes: int, seed: int, out: str, algo
     return rows
 
 
+def markdown_table(rows: list[dict[str, Any]], key: str, header: str | None = None, eps_format: str = "g") -> str:
+    """The evaluation rows as the markdown table of docs/results.md: one row each, named by ``row[key]``."""
+    lines = [f"| {header or key} | attack | eps | return (mean ± std) | attacked steps | success rate |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        rate = "—" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f} %"
+        eps = "—" if r["attack"] == "none" else format(r["eps"], eps_format)
+        lines.append(f"| {r[key]} | {r['attack']} | {eps} | {r['return_mean']:.2f} ± {r['return_std']:.2f} | {r['attacks']} | {rate} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Prints the table of one task."""
     p = argparse.ArgumentParser(prog="python -m rad_wrappers.bench.defense_results", description=__doc__.splitlines()[0])
@@ -75,12 +85,7 @@ def main(argv: list[str] | None = None) -> None:
     task = TASKS[args.task]
     print(f"\n{task['env']}, {args.timesteps} training steps per model (seed {args.seed}), {args.episodes} episodes per row, "
           f"attacks every {task['t_adv']} step(s), L∞\n")  # fmt: skip
-    print("| model | attack | eps | return (mean ± std) | attacked steps | success rate |")
-    print("|---|---|---|---|---|---|")
-    for r in rows:
-        rate = "—" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f} %"
-        eps = "—" if r["attack"] == "none" else f"{r['eps']:g}"
-        print(f"| {r['algo']} | {r['attack']} | {eps} | {r['return_mean']:.2f} ± {r['return_std']:.2f} | {r['attacks']} | {rate} |")
+    print(markdown_table(rows, "algo", header="model"))
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ from typing import Any
 
 from rad_wrappers.attack_train import AttackTrainConfig, attack_scan, attack_train, load_adversary_recipe
 from rad_wrappers.bench.defense_results import TASKS as VICTIM_TASKS
-from rad_wrappers.bench.defense_results import _trained
+from rad_wrappers.bench.defense_results import _trained, markdown_table
 from rad_wrappers.evaluate import evaluate, load_model
 
 #: Per task: the victims (algo, training steps) and the adversaries (kind, eps or None for 1.2 × the training eps, steps or None for the recipe's).
@@ -80,8 +80,9 @@ def run(task_name: str, episodes: int, seed: int, out: str, victims_dir: str, ho
 
             attack = PolicyAttack.load(str(run_dir / "final.zip"), seed=1000 + seed)
             adv_eps = float(attack.eps.reshape(-1)[0])
-            rows.append(row("random", adv_eps))
-            rows.append(row("pgd", adv_eps))
+            for baseline in ("random", "pgd"):  # once per radius: adversaries of one radius share these rows
+                if not any(r["victim"] == algo and r["attack"] == baseline and r["eps"] == adv_eps for r in rows):
+                    rows.append(row(baseline, adv_eps))
             policy = row("policy", adv_eps, adversary=attack)
             policy["attack"] = f"learned {kind}" + (f" (best of {len(lrs)} lr)" if lrs else "")
             rows.append(policy)
@@ -104,12 +105,7 @@ def main(argv: list[str] | None = None) -> None:
     env = VICTIM_TASKS[args.task]["env"]
     print(f"\n{env}, {args.episodes} episodes per row (seeds {1000 + args.seed}..), attacks every "
           f"{VICTIM_TASKS[args.task]['t_adv']} step(s), L∞; {time.time() - t0:.0f} s in all\n")  # fmt: skip
-    print("| victim | attack | eps | return (mean ± std) | attacked steps | success rate |")
-    print("|---|---|---|---|---|---|")
-    for r in rows:
-        rate = "—" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f} %"
-        eps = "—" if r["attack"] == "none" else f"{r['eps']:.4g}"
-        print(f"| {r['victim']} | {r['attack']} | {eps} | {r['return_mean']:.2f} ± {r['return_std']:.2f} | {r['attacks']} | {rate} |")
+    print(markdown_table(rows, "victim", eps_format=".4g"))
 
 
 if __name__ == "__main__":

@@ -319,17 +319,11 @@ def _option(name: str) -> str:
     return {"agent_overrides": "--set", "adversary_overrides": "--adversary-set"}.get(name, "--" + name.replace("_", "-"))
 
 
-def _import_env(env_id: str) -> None:
-    from rad_wrappers.train import _import_env_family
-
-    _import_env_family(env_id)
-
-
 def _make(env_id: str) -> gym.Env[Any, Any]:
     from rad_wrappers.evaluate import make_env
-    from rad_wrappers.train import recipe_family
+    from rad_wrappers.train import _import_env_family, recipe_family
 
-    _import_env(env_id)
+    _import_env_family(env_id)
     if recipe_family(env_id) == "atari":
         from rad_wrappers.evaluate import _atari_stack
 
@@ -345,7 +339,8 @@ def _monitored(env: gym.Env[Any, Any]) -> Any:
 
 def _adversary_recipe(env_id: str, kind: str, overrides: list[str]) -> tuple[dict[str, Any], bool]:
     """``(recipe, from_agents_yaml)``: the ``adversary-<kind>`` section of agents/*.yaml, or CHT's fallback."""
-    from rad_wrappers.attack_train import _override, load_adversary_recipe
+    from rad_wrappers.attack_train import load_adversary_recipe
+    from rad_wrappers.train import apply_overrides
 
     try:
         try:
@@ -354,7 +349,7 @@ def _adversary_recipe(env_id: str, kind: str, overrides: list[str]) -> tuple[dic
             if err.arg != "kind":  # a broken override or recipe is the user's to fix
                 raise
         recipe = json.loads(json.dumps(_FALLBACK_ADVERSARY[kind]))
-        return _override(recipe, overrides), False
+        return apply_overrides(recipe, overrides), False
     except InvalidArgumentError as err:
         if err.arg != "set":
             raise
@@ -491,7 +486,7 @@ class CHT:
                 raise InvalidArgumentError(
                     f"{_option(name)} is {value!r} but {self.out} holds a CHT run with {old.get(name)!r}: "
                     f"pass {_option(name)} {old.get(name)!r} to resume it, or another --out",
-                    name.replace("_", "-") if name not in ("agent_overrides", "adversary_overrides") else _option(name)[2:],
+                    _option(name)[2:],
                 )
         self.state = saved
         self.state.setdefault("done", [])
