@@ -34,7 +34,7 @@ demo: build
 	$(PY) -m rad_wrappers.demo
 
 test-rust:
-	cargo test -p rad-core --quiet
+	cargo test -p rad-core -p rad-highway --quiet
 
 test-py: build
 	$(PY) -m mypy.stubtest rad_wrappers._core

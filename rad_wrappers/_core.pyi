@@ -1,6 +1,7 @@
 """Stubs of the Rust extension ``rad_wrappers._core`` (hand-written; checked by ``mypy.stubtest``)."""
 
-from typing import final
+from collections.abc import Mapping
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
@@ -23,6 +24,7 @@ __all__ = [
     "critical_choice",
     "poisson_level_weights",
     "MAX_LEVELS",
+    "NumpyGenerator",
     "__version__",
 ]
 
@@ -327,3 +329,41 @@ def poisson_level_weights(k: int) -> list[float]:
     """The weights over levels ``0..k-1`` of a level-``k`` player: Poisson(``λ = k - 1``) truncated to
     ``0..k-1`` and renormalised (``k=3``: ``[.2, .4, .4]``), computed in log space.
     ``InvalidArgumentError`` (arg ``"k"``) for ``k < 1`` or ``k > MAX_LEVELS``."""
+
+# --- highway twin: numpy's Generator in Rust (helper R) -------------------------
+
+@final
+class NumpyGenerator:
+    """``np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))`` in Rust, bit for bit
+    (the generator the highway twin draws from); each method returns ``n`` draws at once, equal to
+    ``n`` scalar calls of the numpy method (floats equal bit for bit).
+
+    Args:
+        seed: a non-negative int of any size (SeedSequence entropy).
+
+    Bad input raises ``InvalidArgumentError`` naming the argument (numpy's checks: ``high > low``,
+    ``high - low`` finite and non-negative, ``scale >= 0``, ``size <= n_pop``, ...).
+    """
+
+    def __new__(cls, seed: int) -> Self: ...
+    def random(self, n: int) -> npt.NDArray[np.float64]:
+        """``n`` draws of ``Generator.random()``."""
+    def uniform(self, low: float, high: float, n: int) -> npt.NDArray[np.float64]:
+        """``n`` draws of ``Generator.uniform(low, high)``."""
+    def integers(self, low: int, high: int, n: int) -> npt.NDArray[np.int64]:
+        """``n`` draws of ``Generator.integers(low, high)`` (int64, ``high`` exclusive)."""
+    def choice_index(self, n_pop: int, n: int) -> npt.NDArray[np.int64]:
+        """``n`` draws of the index ``Generator.choice(seq)`` picks from a sequence of length ``n_pop``."""
+    def choice_no_replace(self, n_pop: int, size: int) -> npt.NDArray[np.int64]:
+        """``Generator.choice(range(n_pop), size, replace=False)``."""
+    def standard_normal(self, n: int) -> npt.NDArray[np.float64]:
+        """``n`` draws of ``Generator.standard_normal()``."""
+    def normal(self, loc: float, scale: float, n: int) -> npt.NDArray[np.float64]:
+        """``n`` draws of ``Generator.normal(loc, scale)``."""
+    def shuffle(self, list_len: int) -> npt.NDArray[np.int64]:
+        """The order ``Generator.shuffle`` leaves ``list(range(list_len))`` in."""
+    def get_state(self) -> dict[str, Any]:
+        """The state in numpy's ``bit_generator.state`` format: ``{"bit_generator": "PCG64",
+        "state": {"state": int, "inc": int}, "has_uint32": int, "uinteger": int}``."""
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Sets the state from numpy's ``bit_generator.state`` format."""

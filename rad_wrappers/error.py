@@ -17,6 +17,7 @@ __all__ = [
     "DtypeError",
     "SpaceNotSupportedError",
     "OracleError",
+    "UnsupportedConfigError",
     "InternalError",
 ]
 
@@ -60,6 +61,11 @@ class SpaceNotSupportedError(RadError, TypeError):
 
 class OracleError(RadError, ValueError):
     """A reward oracle that returned the wrong shape or non-finite rewards, or cannot serve an env."""
+
+
+class UnsupportedConfigError(RadError, ValueError):
+    """A highway-env config key or value the Rust twin does not implement; ``arg`` is the key path
+    (``"observation.type"``). Use highway-env itself for that config, or drop the key."""
 
 
 class InternalError(RadError, RuntimeError):
