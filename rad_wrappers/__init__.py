@@ -4,7 +4,7 @@ Gymnasium wrappers over a Rust core implementing Belaire et al., *Regret-based
 Defense in Adversarial Reinforcement Learning* (AAMAS 2024).
 """
 
-from rad_wrappers import adversary, attacks, envs, error, oracles, schedules, snapshots, victims
+from rad_wrappers import adversary, attacks, envs, error, highway, oracles, schedules, snapshots, victims
 from rad_wrappers.attack_wrappers import CriticalPoint, ObservationAttack, TimedAttack, VectorObservationAttack
 from rad_wrappers.ccer import CCERReward, VectorCCERReward
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
@@ -25,6 +25,7 @@ __all__ = [
     "attacks",
     "envs",
     "error",
+    "highway",
     "oracles",
     "schedules",
     "snapshots",

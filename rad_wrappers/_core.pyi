@@ -25,6 +25,9 @@ __all__ = [
     "poisson_level_weights",
     "MAX_LEVELS",
     "NumpyGenerator",
+    "HighwaySim",
+    "HighwaySnapshot",
+    "HighwayVecSim",
     "__version__",
 ]
 
@@ -367,3 +370,105 @@ class NumpyGenerator:
         "state": {"state": int, "inc": int}, "has_uint32": int, "uinteger": int}``."""
     def set_state(self, state: Mapping[str, Any]) -> None:
         """Sets the state from numpy's ``bit_generator.state`` format."""
+
+# --- highway twin: the simulator (helper C) ------------------------------------
+
+@final
+class HighwaySnapshot:
+    """An opaque copy of a whole :class:`HighwaySim` (scene, time, generator); see ``snapshot()``."""
+
+    @property
+    def env_id(self) -> str:
+        """The env id of the snapshotted sim."""
+
+@final
+class HighwaySim:
+    """One highway-env env simulated in Rust, step for step as highway-env 1.12.
+
+    Args:
+        env_id: the highway-env id (``"highway-fast-v0"``, ``"highway-v0"``; more as implemented,
+            see ``env_ids()``).
+        config: overrides of the id's ``default_config()`` (shallow ``dict.update``, as
+            ``AbstractEnv.configure``). Render-only keys are accepted and kept.
+
+    Raises:
+        UnsupportedConfigError: an env id, config key or value the twin does not implement
+            (``arg`` is the key path, e.g. ``"observation.type"``, or ``"env_id"``).
+
+    The sim is reset once on construction (with an unseeded generator); ``reset(seed)`` seeds it as
+    highway-env's ``reset(seed=seed)`` does.
+    """
+
+    def __new__(cls, env_id: str, config: Mapping[str, Any] | None = None) -> Self: ...
+    @staticmethod
+    def default_config(env_id: str) -> dict[str, Any]:
+        """highway-env's ``<EnvClass>.default_config()`` for ``env_id`` (lists for tuples)."""
+    @staticmethod
+    def env_ids() -> list[str]:
+        """The env ids implemented."""
+    @property
+    def env_id(self) -> str:
+        """The highway-env id."""
+    @property
+    def config(self) -> dict[str, Any]:
+        """The effective config (a fresh dict)."""
+    @property
+    def observation_shape(self) -> tuple[int, int]:
+        """``(vehicles_count, len(features))`` of the Kinematics observation."""
+    @property
+    def n_actions(self) -> int:
+        """The number of ``DiscreteMetaAction`` actions (5, or 3 with only one axis)."""
+    @property
+    def seeded(self) -> bool:
+        """Whether ``reset`` ever got a seed."""
+    def reset(self, seed: int | None = None) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
+        """``reset(seed=seed)`` -> ``(obs, info)``; ``seed`` a non-negative int of any size, or
+        ``None`` to keep the generator. ``info["action"]`` is ``-1`` (highway-env samples one)."""
+    def step(self, action: int) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """``step(action)`` -> ``(obs, reward, terminated, truncated, info)``; ``info`` as
+        highway-env's: ``{"speed", "crashed", "action", "rewards": {name: value}}`` (+ env keys).
+        ``InvalidArgumentError`` (arg ``"action"``) for an action outside ``[0, n_actions)``."""
+    def observe(self) -> npt.NDArray[np.float32]:
+        """The current observation (``observation_type.observe()``)."""
+    def get_state(self) -> dict[str, Any]:
+        """The state dict (schema in ``rad_wrappers.highway.state``)."""
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Loads a state dict (``InvalidArgumentError`` naming the bad entry); a different
+        ``config`` in it rebuilds the sim with that config first."""
+    def snapshot(self) -> HighwaySnapshot:
+        """An opaque copy of the whole sim (generator included)."""
+    def restore(self, snapshot: HighwaySnapshot) -> None:
+        """Restores a snapshot of a sim of the same env id."""
+
+@final
+class HighwayVecSim:
+    """``num_envs`` :class:`HighwaySim` members stepped in one call with the GIL released, split
+    over ``threads`` OS threads, with gymnasium's NEXT_STEP autoreset: a member whose previous step
+    ended is reset instead (its action ignored, its generator continuing as ``reset(seed=None)``)
+    and returns the reset observation, reward 0, not terminated, not truncated, and its reset info
+    (``action`` -1)."""
+
+    def __new__(cls, env_id: str, config: Mapping[str, Any] | None, num_envs: int, threads: int = 1) -> Self: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def threads(self) -> int: ...
+    @property
+    def env_id(self) -> str: ...
+    @property
+    def observation_shape(self) -> tuple[int, int]: ...
+    @property
+    def n_actions(self) -> int: ...
+    def reset(self, seeds: list[int | None]) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
+        """Resets every member (``seeds[i]`` or ``None``) -> ``(obs[N, ...], infos)``."""
+    def step(
+        self, actions: npt.ArrayLike
+    ) -> tuple[
+        npt.NDArray[np.float32], npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]
+    ]:
+        """``actions`` int ``(N,)`` -> ``(obs, rewards, terminated, truncated, infos)``; ``infos``:
+        ``{"speed": f64[N], "crashed": bool[N], "action": i64[N], "rewards": {name: f64[N]}}``."""
+    def get_state(self, i: int) -> dict[str, Any]:
+        """The state dict of member ``i``."""
+    def set_state(self, i: int, state: Mapping[str, Any]) -> None:
+        """Loads a state dict into member ``i`` (its episode goes on from there)."""

@@ -178,7 +178,7 @@ def make_env(env_id: str, observation_space: Any = None, **kwargs: Any) -> gym.E
         raise InvalidArgumentError(f"`env_id` must be a registered Gymnasium id, got {env_id!r}", "env_id")
     family = _family(env_id)
     try:
-        if family == "highway":
+        if family == "highway" and not env_id.startswith("rad/"):  # the rad/ twins register on `import rad_wrappers`
             import highway_env  # type: ignore[import-untyped]  # noqa: F401  (registers the envs)
         elif family == "atari":
             import ale_py

@@ -26,6 +26,8 @@ What is captured, by env family (:func:`family_of`):
   its attributes into the live env, with the copy's back-references (observation and action
   types point at their env) re-pointed to the live env. The live env keeps its viewer and its
   ``observation_space``/``action_space`` objects (their samplers' random state is not env state).
+- ``"twin"`` (the Rust twin of highway-env, :class:`rad_wrappers.highway.TwinEnv`): the simulator's own
+  ``snapshot()`` / ``restore()`` (a clone of the whole Rust simulator, generator included).
 - ``"generic"``: the same deep copy, but only after checking, on the first snapshot of an env,
   that a copy reproduces the next observation, reward and termination of the env itself and
   that the restored env does too (the check steps the env once and restores it).
@@ -65,10 +67,10 @@ from rad_wrappers.error import RadError
 
 __all__ = ["Snapshot", "SnapshotError", "snapshot", "restore", "family_of", "FAMILIES"]
 
-FAMILIES = ("mujoco", "ale", "highway", "generic")
+FAMILIES = ("mujoco", "ale", "highway", "twin", "generic")
 
-# Keys of an unwrapped env that are not state (the physics and emulator handles, the viewer).
-_SKIPPED_KEYS = {"env", "model", "data", "ale", "viewer", "mujoco_renderer", "_record_video_wrapper"}
+# Keys of an unwrapped env that are not state (the physics and emulator handles, the viewers).
+_SKIPPED_KEYS = {"env", "model", "data", "ale", "viewer", "mujoco_renderer", "_record_video_wrapper", "_viewer_env"}
 
 
 class SnapshotError(RadError, TypeError):
@@ -80,12 +82,12 @@ class Snapshot:
     """The state of one env at one moment; restore it with :func:`restore` (any number of times).
 
     Attributes:
-        family: ``"mujoco"``, ``"ale"``, ``"highway"`` or ``"generic"``.
+        family: ``"mujoco"``, ``"ale"``, ``"highway"``, ``"twin"`` or ``"generic"``.
         core: the family's own state (``{"state", "data"}`` for MuJoCo, ``{"state", "arm"}`` for ALE,
             a deep copy otherwise).
         chain: the wrapper classes from the outside in, then the unwrapped env's class.
         layers: the plain attributes of each wrapper, in the order of ``chain``.
-        attributes: the plain attributes of the unwrapped env (``mujoco``/``ale``).
+        attributes: the plain attributes of the unwrapped env (``mujoco``/``ale``/``twin``).
         rng_state: the unwrapped env's ``np_random`` bit generator state, if it has one.
     """
 
@@ -151,7 +153,7 @@ def _wrappers(env: gym.Env[Any, Any]) -> list[gym.Wrapper[Any, Any, Any, Any]]:
 
 
 def family_of(env: gym.Env[Any, Any]) -> str:
-    """The snapshot family of ``env``: ``"mujoco"``, ``"ale"``, ``"highway"`` or ``"generic"``."""
+    """The snapshot family of ``env``: ``"mujoco"``, ``"ale"``, ``"highway"``, ``"twin"`` or ``"generic"``."""
     u = env.unwrapped
     try:
         from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
@@ -164,6 +166,8 @@ def family_of(env: gym.Env[Any, Any]) -> str:
         return "ale"
     if type(u).__module__.startswith("highway_env"):
         return "highway"
+    if type(u).__module__.startswith("rad_wrappers.highway") and hasattr(u, "snapshot") and hasattr(u, "restore"):
+        return "twin"
     return "generic"
 
 
@@ -269,6 +273,8 @@ def snapshot(env: gym.Env[Any, Any], last_action: Any = None) -> Snapshot:
         if sticky:
             arm = u._action_set[int(last_action)] if last_action is not None else u._action_set[0]
         core = {"state": u.ale.cloneState(include_rng=True), "arm": arm}
+    elif family == "twin":
+        core = u.snapshot()
     else:
         if family == "generic":
             _check_generic(u)
@@ -279,7 +285,7 @@ def snapshot(env: gym.Env[Any, Any], last_action: Any = None) -> Snapshot:
         core=core,
         chain=tuple(type(w) for w in wrappers) + (type(u),),
         layers=tuple(_plain_attributes(w) for w in wrappers),
-        attributes=_plain_attributes(u) if family in ("mujoco", "ale") else {},
+        attributes=_plain_attributes(u) if family in ("mujoco", "ale", "twin") else {},
         rng_state=_rng_state(u),
     )
 
@@ -312,6 +318,8 @@ def restore(env: gym.Env[Any, Any], snap: Snapshot) -> None:
             for _ in range(_ARM_FRAMES):
                 u.ale.act(snap.core["arm"])
             u.ale.restoreState(snap.core["state"])
+    elif snap.family == "twin":
+        u.restore(snap.core)
     else:
         _transplant(u, snap.core)
     _set_plain_attributes(u, snap.attributes)

@@ -48,10 +48,10 @@ _MUJOCO = re.compile(r"^(Hopper|Walker2d|HalfCheetah|Ant|Humanoid|HumanoidStandu
 
 
 def recipe_family(env_id: str) -> str:
-    """The recipe family of an env id: ``highway``, ``mujoco``, ``atari`` or ``classic``."""
+    """The recipe family of an env id: ``highway`` (highway-env's ids and their ``rad/`` twins), ``mujoco``, ``atari`` or ``classic``."""
     if env_id.startswith("ALE/") or env_id.endswith("NoFrameskip-v4"):
         return "atari"
-    if _HIGHWAY.match(env_id):
+    if _HIGHWAY.match(env_id.removeprefix("rad/")):
         return "highway"
     if _MUJOCO.match(env_id):
         return "mujoco"
@@ -133,7 +133,7 @@ class TrainConfig:
 
 def _import_env_family(env_id: str) -> None:
     family = recipe_family(env_id)
-    if family == "highway":
+    if family == "highway" and not env_id.startswith("rad/"):  # the rad/ twins register on `import rad_wrappers`
         import highway_env  # noqa: F401  (registers the envs)
     elif family == "atari":
         import ale_py

@@ -82,38 +82,82 @@ def _ramp(cfg: dict, lanes_count: int) -> tuple[float, float, float, float, floa
     return (float(start), float(end), lanes_count * LANE_WIDTH, LANE_WIDTH / 2, MERGE_TARGET_SPEED)
 
 
+# The reward form of each highway-env id the Rust twin (`rad_wrappers.highway.TwinEnv`) covers.
+_TWIN_FORMS = {"highway-v0": "highway", "highway-fast-v0": "highway", "merge-v0": "merge", "roundabout-v0": "roundabout", "intersection-v0": "intersection"}
+
+
+def _twin_view(u: Any) -> tuple[str, dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The form, config and the Kinematics / DiscreteMetaAction settings of a twin env, from its config.
+
+    The settings a highway-env env reads off its observation and action types are the config's
+    entries over the defaults of highway-env's ``KinematicObservation`` and ``DiscreteMetaAction``
+    (the twin implements no other type).
+    """
+    import inspect
+
+    from highway_env.envs.common.action import DiscreteMetaAction
+    from highway_env.envs.common.observation import KinematicObservation
+    from highway_env.vehicle.controller import MDPVehicle
+
+    def defaults(cls: type) -> dict[str, Any]:
+        return {k: p.default for k, p in inspect.signature(cls).parameters.items() if p.default is not inspect.Parameter.empty}
+
+    form = _TWIN_FORMS.get(u.env_id)
+    if form is None:
+        raise OracleError(f"`env` is a twin of {u.env_id}: HighwayReward serves the twins of {', '.join(_TWIN_FORMS)}", "env")
+    cfg = u.config
+    obs = {**defaults(KinematicObservation), **cfg["observation"]}
+    obs["features"] = list(obs.get("features") or KinematicObservation.FEATURES)
+    act = {**defaults(DiscreteMetaAction), **cfg["action"]}
+    act["actions"] = (
+        DiscreteMetaAction.ACTIONS_ALL
+        if act["longitudinal"] and act["lateral"]
+        else DiscreteMetaAction.ACTIONS_LONGI if act["longitudinal"] else DiscreteMetaAction.ACTIONS_LAT
+    )
+    act["target_speeds"] = MDPVehicle.DEFAULT_TARGET_SPEEDS if act.get("target_speeds") is None else act["target_speeds"]
+    return form, cfg, obs, act
+
+
 def _kernel_args(env: Any) -> dict[str, Any]:
     """The `HighwayRewardKernel` arguments for `env`, or :class:`OracleError`."""
     u = getattr(env, "unwrapped", env)
-    if not hasattr(u, "config") or not hasattr(u, "observation_type"):
-        raise OracleError(f"`env` ({type(u).__name__}) is not a highway-env env: pass one made with gymnasium.make('highway-fast-v0') or similar", "env")
-    form, base = _env_form(u)
-    cfg = u.config
-    from highway_env.envs.common.action import DiscreteMetaAction
-    from highway_env.envs.common.observation import KinematicObservation
+    if type(u).__module__.startswith("rad_wrappers.highway") and hasattr(u, "env_id") and hasattr(u, "config"):
+        # The Rust twin: one ego vehicle, Kinematics observations and DiscreteMetaAction actions always.
+        form, cfg, obs, act = _twin_view(u)
+        if cfg.get("controlled_vehicles", 1) != 1:
+            raise OracleError(f"`env` controls {cfg['controlled_vehicles']} vehicles: HighwayReward needs one ego vehicle", "env")
+    else:
+        if not hasattr(u, "config") or not hasattr(u, "observation_type"):
+            raise OracleError(f"`env` ({type(u).__name__}) is not a highway-env env: pass one made with gymnasium.make('highway-fast-v0') or similar", "env")
+        form, _ = _env_form(u)
+        cfg = u.config
+        from highway_env.envs.common.action import DiscreteMetaAction
+        from highway_env.envs.common.observation import KinematicObservation
 
-    obs_type = u.observation_type
-    if type(obs_type) is not KinematicObservation:
-        raise OracleError(
-            f"`env` observes with {type(obs_type).__name__}: HighwayReward needs the Kinematics observation; "
-            "configure env.unwrapped.configure({'observation': {'type': 'Kinematics'}}) and reset",
-            "env",
-        )
-    if not isinstance(u.action_type, DiscreteMetaAction) or cfg.get("controlled_vehicles", 1) != 1:
-        raise OracleError(
-            f"`env` acts with {type(u.action_type).__name__} for {cfg.get('controlled_vehicles', 1)} vehicle(s): "
-            "HighwayReward needs one ego vehicle with DiscreteMetaAction actions",
-            "env",
-        )
-    features = list(obs_type.features)
+        obs_type = u.observation_type
+        if type(obs_type) is not KinematicObservation:
+            raise OracleError(
+                f"`env` observes with {type(obs_type).__name__}: HighwayReward needs the Kinematics observation; "
+                "configure env.unwrapped.configure({'observation': {'type': 'Kinematics'}}) and reset",
+                "env",
+            )
+        if not isinstance(u.action_type, DiscreteMetaAction) or cfg.get("controlled_vehicles", 1) != 1:
+            raise OracleError(
+                f"`env` acts with {type(u.action_type).__name__} for {cfg.get('controlled_vehicles', 1)} vehicle(s): "
+                "HighwayReward needs one ego vehicle with DiscreteMetaAction actions",
+                "env",
+            )
+        obs = {k: getattr(obs_type, k) for k in ("features", "normalize", "features_range", "vehicles_count", "absolute")}
+        act = {"actions": u.action_type.actions, "target_speeds": u.action_type.target_speeds}
+    features = list(obs["features"])
     for need in ("x", "y", "vx"):
         if need not in features:
             raise OracleError(f"`env`'s Kinematics observation lacks `{need}` (features {features}): add it to the observation config's features", "env")
     lanes_count = int(cfg.get("lanes_count", 2))
     ranges: dict[str, Any] = {}
-    if obs_type.normalize:
+    if obs["normalize"]:
         # KinematicObservation.normalize_obs: the config's ranges, else defaults from the ego's road.
-        ranges = obs_type.features_range or {
+        ranges = obs["features_range"] or {
             "x": [-5.0 * MAX_SPEED, 5.0 * MAX_SPEED],
             "y": [-LANE_WIDTH * (lanes_count if form in ("highway", "merge") else 1), LANE_WIDTH * (lanes_count if form in ("highway", "merge") else 1)],
             "vx": [-2 * MAX_SPEED, 2 * MAX_SPEED],
@@ -121,18 +165,18 @@ def _kernel_args(env: Any) -> dict[str, Any]:
         }
     # MDP action codes: lane shift, target-speed shift, and the env's literal `action in [0, 2]`.
     shifts = {"LANE_LEFT": (-1, 0), "LANE_RIGHT": (1, 0), "FASTER": (0, 1), "SLOWER": (0, -1), "IDLE": (0, 0)}
-    actions = [(*shifts[label], code in (0, 2)) for code, label in sorted(u.action_type.actions.items())]
+    actions = [(*shifts[label], code in (0, 2)) for code, label in sorted(act["actions"].items())]
     frames = int(cfg["simulation_frequency"] // cfg["policy_frequency"])
     return dict(
         form=form,
         features=features,
         ranges=[(k, float(v[0]), float(v[1])) for k, v in ranges.items()],
-        vehicles=int(obs_type.vehicles_count),
-        absolute=bool(obs_type.absolute),
+        vehicles=int(obs["vehicles_count"]),
+        absolute=bool(obs["absolute"]),
         weights={k: float(cfg.get(k, 0)) for k in _WEIGHTS[form]},
         speed_range=tuple(float(v) for v in cfg.get("reward_speed_range", (20.0, 30.0))),
         normalize=bool(cfg.get("normalize_reward", True)),
-        target_speeds=[float(v) for v in u.action_type.target_speeds],
+        target_speeds=[float(v) for v in act["target_speeds"]],
         frames=frames,
         dt=1.0 / float(cfg["simulation_frequency"]),
         tau_speed=TAU_ACC,

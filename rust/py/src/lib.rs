@@ -8,6 +8,7 @@ mod attack;
 mod cht;
 mod critical;
 mod error;
+mod highway;
 mod highway_rng;
 mod neighbourhood;
 mod oracles;
@@ -25,6 +26,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     schedule::register(m)?;
     critical::register(m)?;
     cht::register(m)?;
+    highway::register(m)?;
     highway_rng::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
