@@ -7,7 +7,7 @@ import datetime
 import os
 import platform
 
-from rad_wrappers.bench import regret_source, sampler, step, training
+from rad_wrappers.bench import highway_twin, regret_source, sampler, step, training
 
 
 def _machine() -> str:
@@ -23,7 +23,7 @@ def _machine() -> str:
 def main(argv: list[str] | None = None) -> None:
     """Prints the tables as markdown."""
     parser = argparse.ArgumentParser(prog="python -m rad_wrappers.bench", description=__doc__)
-    parser.add_argument("--only", choices=["sampler", "step", "regret-source", "training"], help="run one table only")
+    parser.add_argument("--only", choices=["sampler", "step", "regret-source", "highway-twin", "training"], help="run one table only")
     parser.add_argument("--steps", type=int, default=2000, help="env steps per step-time measurement")
     args = parser.parse_args(argv)
     print(f"machine: {_machine()}; date: {datetime.date.today().isoformat()}\n")
@@ -48,6 +48,10 @@ def main(argv: list[str] | None = None) -> None:
         print("|---|---|---|---|---|---|---|")
         for r in regret_source.run():
             print(f"| {r['env']} | {r['source']} | {r['steps']} | {r['mean']:.4f} | {r['std']:.4f} | {r['max']:.3f} | {100 * r['zero']:.1f} % |")
+        print()
+    if args.only in (None, "highway-twin"):
+        print("## The Rust twin of highway-env against highway-env (steps/s through gym.make, resets included)\n")
+        print(highway_twin.table(highway_twin.run()))
         print()
 
     if args.only == "training":

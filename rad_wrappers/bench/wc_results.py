@@ -2,6 +2,7 @@
 
     python -m rad_wrappers.bench.wc_results --task highway --episodes 10 --out runs/wc
     python -m rad_wrappers.bench.wc_results --task hopper --episodes 10 --out runs/wc
+    python -m rad_wrappers.bench.wc_results --task highway-twin --episodes 50 --out runs/wc
 
 The victims are :mod:`rad_wrappers.bench.defense_results`'s (trained into ``--victims`` if missing):
 DQN and RAD-DRN on highway-fast-v0 (4 000 steps), PPO and RAD-PPO on Hopper-v5 (100 000 steps).
@@ -14,7 +15,9 @@ Adversaries: ``highway``: the paper's WC policy (a neighbourhood DQN, learning r
 frames, appendix C) at 1.2 × the training radius 3/255 (the paper's) and at 0.1 (the radius of the
 gradient attacks in docs/results.md's highway table). ``hopper``: the WC neighbourhood DQN and
 SA-PPO's continuous adversary and PA-AD's director (PPO with ATLA's settings, ``--hopper-timesteps``
-steps each) at 0.075. ``--lrs`` trains one adversary per learning rate and reports the strongest.
+steps each) at 0.075. ``highway-twin``: the highway task at the paper's 10 000-frame victim budget,
+victims and adversaries trained on the Rust twin ``rad/highway-fast-v0``, every row evaluated both on the
+twin and on highway-env's ``highway-fast-v0``. ``--lrs`` trains one adversary per learning rate and reports the strongest.
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ from rad_wrappers.evaluate import evaluate, load_model
 TASKS: dict[str, dict[str, Any]] = {
     "highway": {"victims": (("dqn", 4000), ("rad-drn", 4000)),
                 "adversaries": (("neighbourhood", None, None), ("neighbourhood", 0.1, None))},
+    "highway-twin": {"victims": (("dqn", 10_000), ("rad-drn", 10_000)),
+                     "adversaries": (("neighbourhood", None, None), ("neighbourhood", 0.1, None))},
     "hopper": {"victims": (("ppo", 100_000), ("rad-ppo", 100_000)),
                "adversaries": (("neighbourhood", 0.075, None), ("continuous", 0.075, "hopper"), ("director", 0.075, "hopper"))},
 }  # fmt: skip
@@ -47,18 +52,21 @@ def run(task_name: str, episodes: int, seed: int, out: str, victims_dir: str, ho
         victim_path = _trained(base, algo, steps, 0, pathlib.Path(victims_dir))
         model = load_model(str(victim_path), algo)
 
-        def row(attack: str, eps: float, **kwargs: Any) -> dict[str, Any]:
-            t = time.time()
-            res = evaluate(model, env_id, attack=attack, eps=eps, episodes=episodes, seed=1000 + seed, algo=algo, **kwargs)
-            r = {"victim": algo, "attack": attack, "eps": res.config["eps"], "seconds": time.time() - t, **res.summary}
-            print(f"{algo:8s} {r['attack']:24s} eps={r['eps']:.4f}  return {r['return_mean']:8.2f} ± {r['return_std']:7.2f}", flush=True)
-            return r
+        def row(attack: str, eps: float, **kwargs: Any) -> list[dict[str, Any]]:
+            out = []
+            for eval_env in base.get("eval_envs", (env_id,)):
+                t = time.time()
+                res = evaluate(model, eval_env, attack=attack, eps=eps, episodes=episodes, seed=1000 + seed, algo=algo, **kwargs)
+                r = {"victim": algo, "env": eval_env, "attack": attack, "eps": res.config["eps"], "seconds": time.time() - t, **res.summary}
+                print(f"{algo:8s} {eval_env:20s} {r['attack']:24s} eps={r['eps']:.4f}  return {r['return_mean']:8.2f} ± {r['return_std']:7.2f}", flush=True)
+                out.append(r)
+            return out
 
-        rows.append(row("none", 0.0))
+        rows.extend(row("none", 0.0))
         for kind, eps, budget in task["adversaries"]:
             timesteps = hopper_timesteps if budget == "hopper" else None
             tag = f"{kind}-eps{eps:g}" if eps is not None else f"{kind}-paper-eps"
-            run_dir = pathlib.Path(out) / f"{env_id}-{algo}-{tag}-s{seed}"
+            run_dir = pathlib.Path(out) / f"{env_id.replace('/', '_')}-{algo}-{tag}-s{seed}"
             t = time.time()
             if lrs:
                 # SA-PPO's practice: several adversaries per victim, the strongest reported. The members are
@@ -82,10 +90,10 @@ def run(task_name: str, episodes: int, seed: int, out: str, victims_dir: str, ho
             adv_eps = float(attack.eps.reshape(-1)[0])
             for baseline in ("random", "pgd"):  # once per radius: adversaries of one radius share these rows
                 if not any(r["victim"] == algo and r["attack"] == baseline and r["eps"] == adv_eps for r in rows):
-                    rows.append(row(baseline, adv_eps))
-            policy = row("policy", adv_eps, adversary=attack)
-            policy["attack"] = f"learned {kind}" + (f" (best of {len(lrs)} lr)" if lrs else "")
-            rows.append(policy)
+                    rows.extend(row(baseline, adv_eps))
+            for policy in row("policy", adv_eps, adversary=attack):
+                policy["attack"] = f"learned {kind}" + (f" (best of {len(lrs)} lr)" if lrs else "")
+                rows.append(policy)
     return rows
 
 
