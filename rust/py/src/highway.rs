@@ -5,53 +5,27 @@
 //! `InvalidArgumentError`, and a panic becomes `InternalError`.
 
 use numpy::{PyArray1, PyArrayMethods};
-use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use rad_highway::env::{Env, Info, StepOut};
 use rad_highway::{Dict, HighwayError, Value};
+use crate::error::{error_instance, guarded_by};
 use std::sync::{Mutex, MutexGuard};
 
 type HResult<T> = Result<T, HighwayError>;
 
-/// An instance of `rad_wrappers.error.<class>(msg, arg)`, or a `RuntimeError` when the module
-/// cannot be imported.
-fn error_instance(class: &str, msg: String, arg: Option<String>) -> PyErr {
-    Python::attach(|py| match py.import("rad_wrappers.error").and_then(|m| m.getattr(class)) {
-        Ok(cls) => match cls.call1((msg.clone(), arg)) {
-            Ok(inst) => PyErr::from_value(inst),
-            Err(err) => err,
-        },
-        Err(_) => PyRuntimeError::new_err(msg),
-    })
-}
-
 fn to_py_err(e: HighwayError) -> PyErr {
     let msg = e.to_string();
-    match e {
-        HighwayError::UnsupportedConfig { key, .. } => error_instance("UnsupportedConfigError", msg, Some(key)),
-        HighwayError::InvalidArgument { arg, .. } => error_instance("InvalidArgumentError", msg, Some(arg)),
-    }
+    let (class, arg) = match e {
+        HighwayError::UnsupportedConfig { key, .. } => ("UnsupportedConfigError", key),
+        HighwayError::InvalidArgument { arg, .. } => ("InvalidArgumentError", arg),
+    };
+    error_instance(class, (msg.clone(), Some(arg)), msg)
 }
 
 /// Runs `f`, mapping its error onto `rad_wrappers.error` and a panic onto `InternalError`.
 fn guarded<T>(f: impl FnOnce() -> HResult<T>) -> PyResult<T> {
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
-        Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(to_py_err(e)),
-        Err(payload) => {
-            let what = payload
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| payload.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".to_string());
-            Err(error_instance(
-                "InternalError",
-                format!("internal error in the Rust highway twin: {what}; please report it"),
-                None,
-            ))
-        }
-    }
+    guarded_by("the Rust highway twin", to_py_err, f)
 }
 
 fn lock<T>(m: &Mutex<T>) -> HResult<MutexGuard<'_, T>> {
