@@ -28,6 +28,7 @@ import time
 from typing import Any
 
 from rad_wrappers.attack_train import AttackTrainConfig, attack_scan, attack_train, load_adversary_recipe
+from rad_wrappers.attacks import PolicyAttack
 from rad_wrappers.bench.defense_results import TASKS as VICTIM_TASKS
 from rad_wrappers.bench.defense_results import _trained, markdown_table
 from rad_wrappers.evaluate import evaluate, load_model
@@ -52,11 +53,13 @@ def run(task_name: str, episodes: int, seed: int, out: str, victims_dir: str, ho
         victim_path = _trained(base, algo, steps, 0, pathlib.Path(victims_dir))
         model = load_model(str(victim_path), algo)
 
-        def row(attack: str, eps: float, **kwargs: Any) -> list[dict[str, Any]]:
+        def row(attack: str, eps: float, adversary: str | None = None) -> list[dict[str, Any]]:
             out = []
             for eval_env in base.get("eval_envs", (env_id,)):
                 t = time.time()
-                res = evaluate(model, eval_env, attack=attack, eps=eps, episodes=episodes, seed=1000 + seed, algo=algo, **kwargs)
+                # a fresh attack per evaluation: one bound to a victim cannot be deep-copied into the next wrapper
+                policy = None if adversary is None else PolicyAttack.load(adversary, seed=1000 + seed)
+                res = evaluate(model, eval_env, attack=attack, eps=eps, episodes=episodes, seed=1000 + seed, algo=algo, adversary=policy)
                 r = {"victim": algo, "env": eval_env, "attack": attack, "eps": res.config["eps"], "seconds": time.time() - t, **res.summary}
                 print(f"{algo:8s} {eval_env:20s} {r['attack']:24s} eps={r['eps']:.4f}  return {r['return_mean']:8.2f} ± {r['return_std']:7.2f}", flush=True)
                 out.append(r)
@@ -84,14 +87,12 @@ def run(task_name: str, episodes: int, seed: int, out: str, victims_dir: str, ho
                 cfg = AttackTrainConfig(victim=str(victim_path), env=env_id, kind=kind, eps=eps, timesteps=timesteps, seed=seed, out=str(run_dir))
                 summary = attack_train(cfg, resume=(run_dir / "config.json").is_file(), progress=False)
                 print(f"trained {run_dir} in {time.time() - t:.0f} s ({summary['timesteps']} steps)", flush=True)
-            from rad_wrappers.attacks import PolicyAttack
-
-            attack = PolicyAttack.load(str(run_dir / "final.zip"), seed=1000 + seed)
-            adv_eps = float(attack.eps.reshape(-1)[0])
+            adversary = str(run_dir / "final.zip")
+            adv_eps = float(PolicyAttack.load(adversary, seed=1000 + seed).eps.reshape(-1)[0])
             for baseline in ("random", "pgd"):  # once per radius: adversaries of one radius share these rows
                 if not any(r["victim"] == algo and r["attack"] == baseline and r["eps"] == adv_eps for r in rows):
                     rows.extend(row(baseline, adv_eps))
-            for policy in row("policy", adv_eps, adversary=attack):
+            for policy in row("policy", adv_eps, adversary=adversary):
                 policy["attack"] = f"learned {kind}" + (f" (best of {len(lrs)} lr)" if lrs else "")
                 rows.append(policy)
     return rows
