@@ -77,7 +77,7 @@ STEPS: dict[str, tuple[int, int]] = {
 }
 
 
-def run(scale: float = 1.0, num_envs: int = 64, threads: tuple[int, ...] = (1, 2), seed: int = 0, ids: tuple[str, ...] = HIGHWAY_IDS) -> list[dict[str, Any]]:
+def run(scale: float = 1.0, num_envs: int = 256, threads: tuple[int, ...] = (1, 2), seed: int = 0, ids: tuple[str, ...] = HIGHWAY_IDS) -> list[dict[str, Any]]:
     """One row per id: highway-env and twin steps/s and their ratio, and the vector env's aggregate
     rates (one per thread count; as many member steps as the single twin's); ``implemented`` False
     for ids the twin lacks. ``scale`` multiplies every step count."""
