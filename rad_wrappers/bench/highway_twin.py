@@ -79,7 +79,7 @@ STEPS: dict[str, tuple[int, int]] = {
 
 def run(scale: float = 1.0, num_envs: int = 256, threads: tuple[int, ...] = (1, 2), seed: int = 0, ids: tuple[str, ...] = HIGHWAY_IDS) -> list[dict[str, Any]]:
     """One row per id: highway-env and twin steps/s and their ratio, and the vector env's aggregate
-    rates (one per thread count; as many member steps as the single twin's); ``implemented`` False
+    rates (one per thread count; four times as many member steps as the single twin's); ``implemented`` False
     for ids the twin lacks. ``scale`` multiplies every step count."""
     import highway_env  # noqa: F401  (registers the envs)
 
@@ -100,7 +100,8 @@ def run(scale: float = 1.0, num_envs: int = 256, threads: tuple[int, ...] = (1, 
             row["twin_rate"] = _rate(twin, twin_steps, seed)
             row["ratio"] = row["twin_rate"] / row["highway_rate"]
             twin.close()
-            row["num_envs"], row["vector_steps"] = num_envs, max(10, twin_steps // num_envs)
+            # 4x the single twin's member steps: a batched step of 256 members is short, and a few dozen of them are noisy
+            row["num_envs"], row["vector_steps"] = num_envs, max(10, 4 * twin_steps // num_envs)
             row["vector"] = {t: _vector_rate(env_id, num_envs, t, row["vector_steps"], seed) for t in threads}
         rows.append(row)
     return rows
