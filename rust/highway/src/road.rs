@@ -336,9 +336,24 @@ struct Decision {
     route: Option<Option<Vec<crate::network::RouteEntry>>>,
 }
 
+/// `Road.neighbour_vehicles`' update for one entity at `s_v` along the lane: the nearest ahead
+/// (`s <= s_v`) and the nearest behind (`s_v < s`) of `s`, the first of equals kept.
+#[inline]
+fn keep_nearest(s: f64, s_v: f64, ent: Ent, front: (&mut Option<f64>, &mut Option<Ent>), rear: (&mut Option<f64>, &mut Option<Ent>)) {
+    if s <= s_v && front.0.is_none_or(|sf| s_v <= sf) {
+        *front.0 = Some(s_v);
+        *front.1 = Some(ent);
+    }
+    if s_v < s && rear.0.is_none_or(|sr| s_v > sr) {
+        *rear.0 = Some(s_v);
+        *rear.1 = Some(ent);
+    }
+}
+
 impl Road {
-    pub fn new(network: RoadNetwork, connected_lanes: bool) -> Self {
-        Self { network: Arc::new(network), vehicles: Vec::new(), objects: Vec::new(), connected_lanes }
+    /// An empty road on `network` (shared between the scenario and its resets).
+    pub fn new(network: Arc<RoadNetwork>, connected_lanes: bool) -> Self {
+        Self { network, vehicles: Vec::new(), objects: Vec::new(), connected_lanes }
     }
 
     #[inline]
@@ -430,14 +445,7 @@ impl Road {
                 }
                 let s_v = s_v + 0.0;
                 let ent = if e < nv { Ent::Veh(e) } else { Ent::Obj(e - nv) };
-                if s <= s_v && s_front.is_none_or(|sf| s_v <= sf) {
-                    s_front = Some(s_v);
-                    v_front = Some(ent);
-                }
-                if s_v < s && s_rear.is_none_or(|sr| s_v > sr) {
-                    s_rear = Some(s_v);
-                    v_rear = Some(ent);
-                }
+                keep_nearest(s, s_v, ent, (&mut s_front, &mut v_front), (&mut s_rear, &mut v_rear));
             }
             return (v_front, v_rear);
         }
@@ -464,14 +472,7 @@ impl Road {
                 s_v += 0.0;
             }
             let ent = if e < nv { Ent::Veh(e) } else { Ent::Obj(e - nv) };
-            if s <= s_v && s_front.is_none_or(|sf| s_v <= sf) {
-                s_front = Some(s_v);
-                v_front = Some(ent);
-            }
-            if s_v < s && s_rear.is_none_or(|sr| s_v > sr) {
-                s_rear = Some(s_v);
-                v_rear = Some(ent);
-            }
+            keep_nearest(s, s_v, ent, (&mut s_front, &mut v_front), (&mut s_rear, &mut v_rear));
         }
         (v_front, v_rear)
     }

@@ -216,7 +216,7 @@ impl Intersection {
     }
 
     pub fn empty_road(&self, connected_lanes: bool) -> Road {
-        Road { network: self.network.clone(), vehicles: Vec::new(), objects: Vec::new(), connected_lanes }
+        Road::new(self.network.clone(), connected_lanes)
     }
 
     /// `_make_road()` then `_make_vehicles(initial_vehicle_count)`.

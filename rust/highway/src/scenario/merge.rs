@@ -127,7 +127,7 @@ impl Merge {
 
     /// The road with no vehicles and no objects.
     pub fn empty_road(&self, connected_lanes: bool) -> Road {
-        Road { network: self.network.clone(), vehicles: Vec::new(), objects: Vec::new(), connected_lanes }
+        Road::new(self.network.clone(), connected_lanes)
     }
 
     /// `_make_road()` then `_make_vehicles()`.
@@ -177,18 +177,14 @@ impl Merge {
     /// `MergeEnv._reward(action)`: the weighted sum mapped from `[collision + merging_speed,
     /// high_speed + right_lane]` to `[0, 1]`.
     pub fn reward(&self, _core: &Core, rewards: &[(&'static str, f64)]) -> f64 {
-        let mut reward = 0.0;
-        for &(name, r) in rewards {
-            let w = match name {
-                "collision_reward" => self.collision_reward,
-                "right_lane_reward" => self.right_lane_reward,
-                "high_speed_reward" => self.high_speed_reward,
-                "lane_change_reward" => self.lane_change_reward,
-                "merging_speed_reward" => self.merging_speed_reward,
-                _ => 0.0,
-            };
-            reward += w * r;
-        }
+        let (reward, _) = super::weighted_sum(rewards, |name| match name {
+            "collision_reward" => self.collision_reward,
+            "right_lane_reward" => self.right_lane_reward,
+            "high_speed_reward" => self.high_speed_reward,
+            "lane_change_reward" => self.lane_change_reward,
+            "merging_speed_reward" => self.merging_speed_reward,
+            _ => 0.0,
+        });
         lmap(
             reward,
             [self.collision_reward + self.merging_speed_reward, self.high_speed_reward + self.right_lane_reward],

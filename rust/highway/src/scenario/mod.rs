@@ -16,6 +16,21 @@ use crate::road::Road;
 use crate::value::{Dict, Value};
 use crate::vehicle::IdmParams;
 
+/// `sum(config.get(name, 0) * reward for name, reward in rewards.items())` over a `_rewards` dict, in
+/// its order (`weight` gives the config weight of a name, 0 for none), and the value of its
+/// `on_road_reward` term (1 when it has none), which highway's and roundabout's `_reward` multiply by.
+pub fn weighted_sum(rewards: &[(&'static str, f64)], weight: impl Fn(&str) -> f64) -> (f64, f64) {
+    let mut reward = 0.0;
+    let mut on_road = 1.0;
+    for &(name, r) in rewards {
+        if name == "on_road_reward" {
+            on_road = r;
+        }
+        reward += weight(name) * r;
+    }
+    (reward, on_road)
+}
+
 /// The scenario of an env and its parsed parameters.
 #[derive(Clone, Debug)]
 pub enum Scenario {

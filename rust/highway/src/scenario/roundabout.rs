@@ -198,7 +198,7 @@ impl Roundabout {
     }
 
     pub fn empty_road(&self, connected_lanes: bool) -> Road {
-        Road { network: self.network.clone(), vehicles: Vec::new(), objects: Vec::new(), connected_lanes }
+        Road::new(self.network.clone(), connected_lanes)
     }
 
     /// `_make_road()` then `_make_vehicles()`.
@@ -286,21 +286,13 @@ impl Roundabout {
 
     /// `RoundaboutEnv._reward(action)`.
     pub fn reward(&self, _core: &Core, rewards: &[(&'static str, f64)]) -> f64 {
-        let mut reward = 0.0;
-        let mut on_road = 1.0;
-        for &(name, r) in rewards {
-            let w = match name {
-                "collision_reward" => self.collision_reward,
-                "high_speed_reward" => self.high_speed_reward,
-                "lane_change_reward" => self.lane_change_reward,
-                "on_road_reward" => {
-                    on_road = r;
-                    self.on_road_reward
-                }
-                _ => 0.0,
-            };
-            reward += w * r;
-        }
+        let (mut reward, on_road) = super::weighted_sum(rewards, |name| match name {
+            "collision_reward" => self.collision_reward,
+            "high_speed_reward" => self.high_speed_reward,
+            "lane_change_reward" => self.lane_change_reward,
+            "on_road_reward" => self.on_road_reward,
+            _ => 0.0,
+        });
         if self.normalize_reward {
             reward = lmap(reward, [self.collision_reward, self.high_speed_reward], [0.0, 1.0]);
         }
