@@ -102,6 +102,30 @@ def test_rollout_buffer_records_the_wrapper_regret() -> None:
     np.testing.assert_array_equal(buf.rewards, 1.0)
 
 
+def test_under_vec_normalize_the_critic_learns_the_rewards_ppo_would_see() -> None:
+    """With VecNormalize normalising rewards, the rewards RAD-PPO stores are the ones the VecEnv returns
+    (info["env_reward"] is the raw reward), so PPO and RAD-PPO train their value critics on the same scale."""
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    class Returned(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.rewards: list[np.ndarray] = []
+
+        def _on_step(self) -> bool:
+            self.rewards.append(np.array(self.locals["rewards"], dtype=np.float32))
+            return True
+
+    venv = VecNormalize(DummyVecEnv([lambda: RadPPO.wrap(gym.make("CartPole-v1"), rw.oracles.CallableOracle(lambda o, a: np.ones(len(o)), exact=True), 0.05, seed=0)]),
+                        norm_obs=True, norm_reward=True, gamma=0.99)  # fmt: skip
+    seen = Returned()
+    model = RadPPO("MlpPolicy", venv, seed=0, **SMALL).learn(SMALL["n_steps"], callback=seen)
+    returned = np.stack(seen.rewards)  # [T, 1]
+    assert not np.allclose(returned, 1.0)  # normalised: CartPole's raw reward is 1 per step
+    np.testing.assert_allclose(model.rollout_buffer.rewards, returned, rtol=1e-6)
+
+
 # --------------------------------------------------------------------------- the CCER advantage
 
 

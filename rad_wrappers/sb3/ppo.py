@@ -421,6 +421,15 @@ class RadPPO(PPO):
 
     # ---------------------------------------------------------------- rollouts
 
+    def _scaled_like_rewards(self, env_rewards: np.ndarray) -> np.ndarray:
+        """``info["env_reward"]`` at the scale PPO's critic learns: under a ``VecNormalize`` that normalises
+        rewards, divided by the same running return std it divides the env's rewards by (SB3's
+        ``normalize_reward``), as PPO sees them; otherwise as they are."""
+        vec = self._vec_normalize_env
+        if vec is None or not vec.norm_reward:
+            return env_rewards
+        return np.asarray(vec.normalize_reward(env_rewards), dtype=np.float64)
+
     def _regret_from_infos(self, infos: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
         """``(env rewards, regrets)`` of one vector step from a CCERReward-wrapped env's infos."""
         rewards = np.empty(len(infos), dtype=np.float64)
@@ -489,6 +498,7 @@ class RadPPO(PPO):
 
             if self.regret_source == "wrapper":
                 env_rewards, regrets = self._regret_from_infos(infos)
+                env_rewards = self._scaled_like_rewards(env_rewards)
             else:
                 env_rewards = np.asarray(rewards, dtype=np.float64)
                 regrets = self._qproxy_regrets(self._last_obs, clipped_actions)  # type: ignore[arg-type]
