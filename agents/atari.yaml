@@ -1,5 +1,7 @@
-# Atari (ALE/Pong-v5, ...): SB3's AtariWrapper (84x84 grey frames, frame skip 4, episodic
-# life), 4 stacked frames, the Nature CNN. Appendix C: RAD-DRN learning rate 5e-4 on the
+# Atari (ALE/Pong-v5, ...): the harness's Atari stack (rad_wrappers.harness.make_env, the same for
+# rad train and rad eval): Gymnasium's AtariPreprocessing (84x84 grey frames, frame skip 4 in all,
+# noop reset), `frame_stack` = 4 frames stacked by the env, channel-first; training adds life-loss
+# terminals and reward clipping. The Nature CNN. Appendix C: RAD-DRN learning rate 5e-4 on the
 # same CNN; 1 000 episodes (~3 M frames) in the paper, which is far beyond a CPU.
 ccer: {eps: 3/255, k: 10, norm: linf}
 # No analytic reward here: the learned reward model (rad_wrappers.oracles.LearnedRewardModel)
@@ -9,11 +11,13 @@ n_envs: 1
 frame_stack: 4
 dqn:
   policy: CnnPolicy
+  timesteps: {smoke: 2000, small: 1000000, paper: 3000000}
   kwargs: {learning_rate: 1.0e-4, buffer_size: 100000, learning_starts: 10000, batch_size: 32,
            gamma: 0.99, train_freq: 4, gradient_steps: 1, target_update_interval: 1000,
            exploration_fraction: 0.1, exploration_final_eps: 0.01, optimize_memory_usage: false}
 rad-drn:
   policy: CnnPolicy
+  timesteps: {smoke: 2000, small: 1000000, paper: 3000000}
   kwargs: {learning_rate: 5.0e-4, buffer_size: 100000, learning_starts: 10000, batch_size: 32,
            gamma: 0.99, train_freq: 4, gradient_steps: 1, target_update_interval: 1000,
            exploration_fraction: 0.1, exploration_final_eps: 0.01}
@@ -24,11 +28,13 @@ rad-drn-util:
   kwargs: {learning_rate: 5.0e-4, learning_starts: 1000}
 ppo:
   policy: CnnPolicy
+  timesteps: {smoke: 2048, small: 1000000, paper: 10000000}
   n_envs: 8
   kwargs: {n_steps: 128, n_epochs: 4, batch_size: 256, learning_rate: 2.5e-4, clip_range: 0.1,
            ent_coef: 0.01, vf_coef: 0.5}
 rad-ppo:
   policy: CnnPolicy
+  timesteps: {smoke: 2048, small: 1000000, paper: 10000000}
   n_envs: 8
   kwargs: {n_steps: 128, n_epochs: 4, batch_size: 256, learning_rate: 2.5e-4, clip_range: 0.1,
            ent_coef: 0.01, vf_coef: 0.5}

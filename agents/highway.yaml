@@ -5,11 +5,13 @@ ccer: {eps: 3/255, k: 10, norm: linf}
 n_envs: 1
 dqn:
   policy: MlpPolicy
+  timesteps: {smoke: 1000, small: 20000, paper: 50000, demo: 10000}
   kwargs: {learning_rate: 5.0e-4, buffer_size: 15000, learning_starts: 200, batch_size: 32,
            gamma: 0.8, train_freq: 1, gradient_steps: 1, target_update_interval: 50,
            exploration_fraction: 0.7, policy_kwargs: {net_arch: [256, 256]}}
 rad-drn:
   policy: MlpPolicy
+  timesteps: {smoke: 1000, small: 20000, paper: 50000, demo: 10000}
   kwargs: {learning_rate: 5.0e-4, buffer_size: 15000, learning_starts: 200, batch_size: 32,
            gamma: 0.8, train_freq: 1, gradient_steps: 1, target_update_interval: 50,
            exploration_fraction: 0.7, policy_kwargs: {net_arch: [64]}}
@@ -21,9 +23,11 @@ rad-drn-util:
 ppo:
   # Appendix C: SB3's PPO defaults with a [256, 256] network.
   policy: MlpPolicy
+  timesteps: {smoke: 1024, small: 20000, paper: 50000}
   kwargs: {policy_kwargs: {net_arch: [256, 256]}}
 rad-ppo:
   policy: MlpPolicy
+  timesteps: {smoke: 1024, small: 20000, paper: 50000}
   kwargs: {policy_kwargs: {net_arch: [256, 256]}}
 # Learned adversaries (`rad attack-train`, docs/adversary.md). Neighbourhood: the paper's WC
 # adversary (appendix C): a Q-learner over K neighbours of radius 1.2 x the victim's training eps,

@@ -1,14 +1,36 @@
 # MuJoCo locomotion (Hopper-v5, Walker2d-v5, HalfCheetah-v5, Ant-v5): continuous actions, so the
-# Q-learning algorithms (dqn, rad-drn, rad-drn-util) do not apply. Appendix C: RAD-PPO uses SB3's
-# PPO defaults with a [256, 256] network; 200 000 frames suffice for the paper's MuJoCo runs.
+# Q-learning algorithms (dqn, rad-drn, rad-drn-util) do not apply. PPO and RAD-PPO use the RL Zoo's
+# tuned PPO hyperparameters (DLR-RM/rl-baselines3-zoo hyperparams/ppo.yml, Hopper-v3 / Walker2d-v3 /
+# HalfCheetah-v3: VecNormalize, one env, 512-step rollouts, a ReLU [256, 256] actor and critic,
+# log_std_init -2, 1 M steps), which reach the usual returns (Hopper ~3 000); `envs:` holds the
+# per-env differences. RAD-PPO takes the same settings: the CCER advantage is the only change.
+# `timesteps` is the training budget of each `rad bench --budget`.
 ccer: {eps: 3/255, k: 10, norm: linf}
 n_envs: 1
-ppo:
+ppo: &ppo
   policy: MlpPolicy
-  kwargs: {policy_kwargs: {net_arch: [256, 256]}}
-rad-ppo:
-  policy: MlpPolicy
-  kwargs: {policy_kwargs: {net_arch: [256, 256]}}
+  normalize: true
+  timesteps: {smoke: 2048, small: 1000000, paper: 1000000}
+  kwargs: &hopper
+    batch_size: 32
+    n_steps: 512
+    gamma: 0.999
+    learning_rate: 9.80828e-05
+    ent_coef: 0.00229519
+    clip_range: 0.2
+    n_epochs: 5
+    gae_lambda: 0.99
+    max_grad_norm: 0.7
+    vf_coef: 0.835671
+    policy_kwargs: {log_std_init: -2, ortho_init: false, activation_fn: relu, net_arch: {pi: [256, 256], vf: [256, 256]}}
+  envs:
+    Walker2d-v5:
+      kwargs: {batch_size: 32, n_steps: 512, gamma: 0.99, learning_rate: 5.05041e-05, ent_coef: 0.000585045,
+               clip_range: 0.1, n_epochs: 20, gae_lambda: 0.95, max_grad_norm: 1.0, vf_coef: 0.871923}
+    HalfCheetah-v5:
+      kwargs: {batch_size: 64, n_steps: 512, gamma: 0.98, learning_rate: 2.0633e-05, ent_coef: 0.000401762,
+               clip_range: 0.1, n_epochs: 20, gae_lambda: 0.92, max_grad_norm: 0.8, vf_coef: 0.58096}
+rad-ppo: *ppo
 # Learned adversaries (`rad attack-train`, docs/adversary.md). Continuous (SA-PPO's optimal attack)
 # and director (PA-AD): PPO with ATLA's settings (huanzhang12/ATLA_robust_RL,
 # src/config_hopper_atla_ppo.json: adversary learning rate 3e-3, clip 0.2, entropy 0, 2048 steps

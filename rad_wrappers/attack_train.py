@@ -22,7 +22,6 @@ evaluates each member against the victim with ``rad eval``'s protocol and keeps 
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import json
@@ -47,8 +46,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 from rad_wrappers._io import atomic_write, atomic_write_json, atomic_write_text
 from rad_wrappers.adversary import AdversaryEnv, write_description
 from rad_wrappers.attacks.base import derive_seed
-from rad_wrappers.error import InvalidArgumentError, RadError, SpaceNotSupportedError, UnknownChoiceError
-from rad_wrappers.train import AGENTS_DIR, Checkpoints, Progress, _checkpoints, _import_env_family, apply_overrides, interrupted_message, recipe_family
+from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError, UnknownChoiceError
+from rad_wrappers.harness import algo_class, algorithms, env_family, model_kwargs
+from rad_wrappers.harness.runs import vec_normalize_path
+from rad_wrappers.train import AGENTS_DIR, Checkpoints, Progress, _checkpoints, apply_overrides
 
 __all__ = ["AttackTrainConfig", "attack_train", "attack_scan", "load_adversary_recipe", "infer_victim_algo", "main", "ALGOS", "KINDS"]
 
@@ -76,7 +77,7 @@ def load_adversary_recipe(env_id: str, kind: str, algo: str | None = None, path:
     """
     if kind not in KINDS:
         raise UnknownChoiceError(f"unknown --kind {kind!r}: choose one of {KINDS}", "kind")
-    file = pathlib.Path(path) if path else AGENTS_DIR / f"{recipe_family(env_id)}.yaml"
+    file = pathlib.Path(path) if path else AGENTS_DIR / f"{env_family(env_id)}.yaml"
     if not file.is_file():
         raise InvalidArgumentError(f"--recipe {file} does not exist: pass a YAML recipe (see agents/)", "recipe")
     data = yaml.safe_load(file.read_text()) or {}
@@ -169,9 +170,7 @@ def _victim_eps(path: str) -> float | None:
 
 
 def _load_victim(path: str, algo: str) -> Any:
-    from rad_wrappers.evaluate import _algo_class
-
-    cls = _algo_class(algo, "victim_algo")
+    cls = algo_class(algo, "victim_algo")
     try:
         return cls.load(path, device="cpu")
     except Exception as err:  # SB3 raises KeyError, ValueError, zipfile and pickle errors
@@ -195,7 +194,8 @@ class AttackTrainConfig:
             ``radius_scale`` × the victim's training eps, from its ``rad train`` run).
         timesteps, seed, out: the budget, the seed, the run directory.
         recipe: the resolved ``adversary-<kind>`` section (:func:`load_adversary_recipe`); ``None``: the default one.
-        vec_normalize: the victim's VecNormalize ``.pkl``; victim_eps: the victim's training eps (recorded).
+        vec_normalize: the victim's VecNormalize ``.pkl`` (``None``: the ``vecnormalize.pkl`` of the victim's
+            ``rad train`` run when it has one, else none); victim_eps: the victim's training eps (recorded).
     """
 
     victim: str
@@ -228,8 +228,6 @@ def _resolve(cfg: AttackTrainConfig) -> AttackTrainConfig:
             f"--victim-algo {cfg.victim_algo} does not match --victim {victim}, which {inferred} saved: pass --victim-algo {inferred}",
             "victim_algo",
         )
-    from rad_wrappers.evaluate import algorithms
-
     if victim_algo not in algorithms():
         raise UnknownChoiceError(f"unknown --victim-algo {victim_algo!r}: choose one of {sorted(algorithms())}", "victim_algo")
     if cfg.kind not in KINDS:
@@ -257,8 +255,12 @@ def _resolve(cfg: AttackTrainConfig) -> AttackTrainConfig:
         eps = float(recipe["env"].get("radius_scale", 1.2)) * victim_eps
     if isinstance(eps, bool) or not isinstance(eps, (int, float)) or not math.isfinite(eps) or eps <= 0:
         raise InvalidArgumentError(f"--eps must be a finite number > 0, got {eps!r}", "eps")
-    if cfg.vec_normalize is not None and not os.path.isfile(cfg.vec_normalize):
-        raise InvalidArgumentError(f"--vec-normalize {cfg.vec_normalize} is not a file: pass the .pkl written by VecNormalize.save", "vec_normalize")
+    vec_normalize = cfg.vec_normalize
+    if vec_normalize is None and _victim_run_config(pathlib.Path(victim)) is not None:
+        # A rad train victim trained under VecNormalize: its statistics sit in its run directory.
+        vec_normalize = vec_normalize_path(victim)
+    if vec_normalize is not None and not os.path.isfile(vec_normalize):
+        raise InvalidArgumentError(f"--vec-normalize {vec_normalize} is not a file: pass the .pkl written by VecNormalize.save", "vec_normalize")
     if cfg.checkpoint_freq < 1:
         raise InvalidArgumentError(f"--checkpoint-freq must be >= 1, got {cfg.checkpoint_freq}", "checkpoint_freq")
     out = pathlib.Path(cfg.out)
@@ -267,7 +269,7 @@ def _resolve(cfg: AttackTrainConfig) -> AttackTrainConfig:
     return AttackTrainConfig(
         victim=victim, env=cfg.env, kind=cfg.kind, algo=algo, victim_algo=victim_algo, eps=float(eps), timesteps=timesteps,
         seed=int(cfg.seed), out=os.fspath(cfg.out), recipe=recipe, checkpoint_freq=int(cfg.checkpoint_freq),
-        vec_normalize=cfg.vec_normalize, victim_eps=victim_eps, scan=cfg.scan,
+        vec_normalize=None if vec_normalize is None else os.fspath(vec_normalize), victim_eps=victim_eps, scan=cfg.scan,
     )  # fmt: skip
 
 
@@ -306,11 +308,11 @@ def _build_victim(cfg: AttackTrainConfig) -> tuple[Any, Any]:
 
 
 def _base_env(cfg: AttackTrainConfig, model: Any) -> gym.Env[Any, Any]:
-    from rad_wrappers.evaluate import _check_env_fits, make_env
+    from rad_wrappers.evaluate import _check_env_fits
+    from rad_wrappers.harness import make_env
 
-    _import_env_family(cfg.env)
     try:
-        env = make_env(cfg.env, model.observation_space)
+        env = make_env(cfg.env, purpose="eval")
     except InvalidArgumentError as err:
         raise InvalidArgumentError(str(err), "env") from None
     try:
@@ -352,19 +354,9 @@ def _vec_env(cfg: AttackTrainConfig, victim: Any, model: Any) -> tuple[VecEnv, A
 
 
 class _Checkpoints(Checkpoints):
-    """train.Checkpoints, plus the reward normaliser's statistics (``reward_norm_<N>.pkl``) when there is one."""
+    """train.Checkpoints, with the reward normaliser's statistics (when there is one) as ``reward_norm_<N>.pkl``."""
 
-    def save(self) -> pathlib.Path:
-        path = super().save()
-        venv = self.model.get_env()
-        if isinstance(venv, VecNormalize):
-            n = self.num_timesteps
-            atomic_write(self.directory / f"reward_norm_{n}.pkl", lambda tmp: venv.save(tmp), ".pkl")
-            kept = {f"reward_norm_{step}.pkl" for step, _ in _checkpoints(self.directory)}
-            for old in self.directory.glob("reward_norm_*.pkl"):
-                if old.name not in kept:
-                    old.unlink(missing_ok=True)
-        return path
+    stats_prefix = "reward_norm"
 
 
 def _adversary_json(cfg: AttackTrainConfig, env: AdversaryEnv) -> dict[str, Any]:
@@ -381,9 +373,7 @@ def _adversary_json(cfg: AttackTrainConfig, env: AdversaryEnv) -> dict[str, Any]
 
 
 def _algo_class(algo: str) -> type[BaseAlgorithm]:
-    import stable_baselines3 as sb3
-
-    return cast(type[BaseAlgorithm], getattr(sb3, algo.upper()))
+    return cast(type[BaseAlgorithm], algo_class(algo))
 
 
 def _identity(cfg: AttackTrainConfig) -> dict[str, Any]:
@@ -423,7 +413,7 @@ def attack_train(cfg: AttackTrainConfig, resume: bool = False, progress: bool = 
         if isinstance(model, OffPolicyAlgorithm) and replay.is_file():
             model.load_replay_buffer(replay)
     else:
-        model = cls(cfg.recipe.get("policy", "MlpPolicy"), venv, seed=cfg.seed, tensorboard_log=tb, verbose=0, device="cpu", **cfg.recipe["kwargs"])
+        model = cls(cfg.recipe.get("policy", "MlpPolicy"), venv, seed=cfg.seed, tensorboard_log=tb, verbose=0, device="cpu", **model_kwargs(cfg.recipe["kwargs"]))
     checkpoints = _Checkpoints(ckpt_dir, cfg.checkpoint_freq)
     callbacks: list[BaseCallback] = [checkpoints]
     if progress:
@@ -558,58 +548,12 @@ def attack_scan(cfg: AttackTrainConfig, resume: bool = False, progress: bool = T
 
 # -- the command --------------------------------------------------------------------
 
-#: ``err.arg`` → the command-line option named in the message.
-_OPTIONS = {
-    "victim": "--victim", "victim_algo": "--victim-algo", "algo": "--algo", "env": "--env", "env_id": "--env",
-    "kind": "--kind", "eps": "--eps", "timesteps": "--timesteps", "seed": "--seed", "out": "--out", "recipe": "--recipe",
-    "set": "--set", "vec_normalize": "--vec-normalize", "checkpoint_freq": "--checkpoint-freq",
-}  # fmt: skip
-
-
-def _parser() -> argparse.ArgumentParser:
-    from rad_wrappers.evaluate import _eps
-
-    p = argparse.ArgumentParser(prog="rad attack-train", description=__doc__.split("\n\n")[0])
-    p.add_argument("--victim", required=True, help="the victim's .zip (e.g. the final.zip of a rad train run)")
-    p.add_argument("--victim-algo", help="the algorithm that saved it (default: read from its rad train config.json or the zip)")
-    p.add_argument("--algo", choices=ALGOS, help="the adversary's algorithm (default: the recipe's, dqn for neighbourhood, ppo otherwise)")
-    p.add_argument("--env", required=True, help="the victim's gymnasium env id")
-    p.add_argument("--kind", default="neighbourhood", choices=KINDS, help="neighbourhood (the paper's WC), continuous (SA-PPO), director (PA-AD)")
-    p.add_argument("--eps", type=_eps, default=None, help="attack radius in the victim's policy space (default: 1.2 x the victim's training eps)")
-    p.add_argument("--timesteps", type=int, default=None, help="adversary env steps (default: the recipe's)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the adversary, its envs and its neighbourhoods")
-    p.add_argument("--out", required=True, help="run directory")
-    p.add_argument("--resume", action="store_true", help="continue the run in --out (the same options) from its newest checkpoint")
-    p.add_argument("--vec-normalize", help="the VecNormalize .pkl the victim was trained under")
-    p.add_argument("--recipe", help="a YAML recipe instead of agents/<family>.yaml")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a recipe entry, e.g. kwargs.learning_rate=1e-3")
-    p.add_argument("--scan", action="store_true", help="train the recipe's grid of learning rates x seeds and keep the strongest")
-    p.add_argument("--checkpoint-freq", type=int, default=10_000, help="steps between checkpoints")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return p
-
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of ``rad attack-train``."""
-    parser = _parser()
-    args = parser.parse_args(argv)
-    try:
-        recipe = load_adversary_recipe(args.env, args.kind, args.algo, args.recipe, args.set)
-        cfg = AttackTrainConfig(
-            victim=args.victim, env=args.env, kind=args.kind, algo=recipe["algo"], victim_algo=args.victim_algo, eps=args.eps,
-            timesteps=args.timesteps, seed=args.seed, out=args.out, recipe=recipe, checkpoint_freq=args.checkpoint_freq,
-            vec_normalize=args.vec_normalize, scan=args.scan,
-        )  # fmt: skip
-        summary = attack_train(cfg, resume=args.resume, progress=not args.no_progress)
-    except RadError as err:
-        option = _OPTIONS.get(err.arg or "")
-        parser.error(f"argument {option}: {err}" if option else str(err))
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: {interrupted_message(pathlib.Path(args.out) / 'checkpoints')}", file=sys.stderr)
-        raise SystemExit(130) from None
-    except gym.error.Error as e:
-        parser.error(f"argument --env: {args.env}: {e}")
-    print(json.dumps(summary, indent=2))
+    """Entry point of ``rad attack-train`` (the parser is :func:`rad_wrappers.cli.build_parser` ``("attack-train")``)."""
+    from rad_wrappers.cli import run
+
+    run("attack-train", argv)
 
 
 if __name__ == "__main__":

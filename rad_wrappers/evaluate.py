@@ -18,7 +18,6 @@ see docs/eval.md for the options and the columns of the files written.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import datetime
 import io
@@ -37,10 +36,16 @@ import numpy as np
 
 from rad_wrappers._io import atomic_write_text
 from rad_wrappers.error import InvalidArgumentError, RadError, SpaceNotSupportedError, UnknownChoiceError
+from rad_wrappers.harness.envs import make_env as harness_make_env
+from rad_wrappers.harness.families import default_t_adv, env_family
+from rad_wrappers.harness.protocol import ATTACKS, DEFAULT_EPS, EvalProtocol
+from rad_wrappers.harness.registry import algo_class, canonical
+from rad_wrappers.harness.registry import algorithms as registry_algorithms
 
 __all__ = [
     "ATTACKS",
     "COLUMNS",
+    "EvalProtocol",
     "EvalResult",
     "algorithms",
     "default_t_adv",
@@ -48,13 +53,8 @@ __all__ = [
     "load_model",
     "make_env",
     "main",
+    "run_protocol",
 ]
-
-#: The radius when none is given: the paper's 3/255 (the policy attack takes its adversary's own).
-DEFAULT_EPS = 3 / 255
-
-#: ``--attack`` choices: ``none`` is the clean baseline with the same bookkeeping.
-ATTACKS = ("none", "random", "fgsm", "pgd", "mad", "policy", "timed", "critical")
 
 #: The columns of the per-episode rows (the CSV header, the keys of ``EvalResult.rows``).
 COLUMNS = (
@@ -71,44 +71,23 @@ COLUMNS = (
     "action_deviation",
 )
 
-_HIGHWAY_PREFIXES = ("highway", "merge", "roundabout", "intersection", "racetrack", "parking", "exit", "two-way", "lane-keeping", "u-turn")
-
 
 # -- algorithms ---------------------------------------------------------------------
 
 
-def _canonical(name: str) -> str:
-    return name.lower().replace("_", "-")
+#: ``--algo`` spelling (lower case, ``-`` for ``_``): :func:`rad_wrappers.harness.canonical`.
+_canonical = canonical
 
 
 def algorithms() -> dict[str, Any]:
     """``--algo`` name → model class: SB3's ``dqn``, ``ppo``, ``a2c``, ``sac``, ``td3``, and the
     project's ``rad-drn`` / ``rad-ppo`` / ``rad-drn-util`` (:class:`~rad_wrappers.sb3.RadDRNUtility`,
-    the conservatism trick) where :mod:`rad_wrappers.sb3` provides them."""
-    import stable_baselines3 as sb3
-
-    registry: dict[str, Any] = {"dqn": sb3.DQN, "ppo": sb3.PPO, "a2c": sb3.A2C, "sac": sb3.SAC, "td3": sb3.TD3}
-    rad = (("rad-drn", "rad_wrappers.sb3.drn", "RadDRN"), ("rad-ppo", "rad_wrappers.sb3.ppo", "RadPPO"), ("rad-drn-util", "rad_wrappers.sb3.utility", "RadDRNUtility"))
-    for name, module, attr in rad:
-        try:
-            import importlib
-
-            cls = getattr(importlib.import_module(module), attr, None)
-        except ImportError:
-            cls = None
-        if isinstance(cls, type):
-            registry[name] = cls
-    return registry
+    the conservatism trick): the registry of :mod:`rad_wrappers.harness.registry`."""
+    return registry_algorithms()
 
 
 def _algo_class(algo: Any, arg: str = "algo") -> Any:
-    if isinstance(algo, type):
-        return algo
-    registry = algorithms()
-    key = _canonical(algo) if isinstance(algo, str) else None
-    if key not in registry:
-        raise UnknownChoiceError(f"unknown algorithm {algo!r}: choose one of {', '.join(registry)}", arg)
-    return registry[key]
+    return algo_class(algo, arg)
 
 
 def load_model(path: str, algo: Any, arg: str = "model") -> Any:
@@ -143,58 +122,19 @@ def load_vec_normalize(path: str) -> Any:
 # -- environments -------------------------------------------------------------------
 
 
-def _family(env_id: str) -> str:
-    name = env_id.split("/")[-1].lower()
-    if env_id.startswith("ALE/") or "noframeskip" in name:
-        return "atari"
-    if name.startswith(_HIGHWAY_PREFIXES):
-        return "highway"
-    return "other"
-
-
-def default_t_adv(env_id: str) -> int:
-    """The paper's attack interval: 2 on highway, 5 on Atari; 1 (every step, as SA-PPO evaluates MuJoCo) elsewhere."""
-    return {"highway": 2, "atari": 5}.get(_family(env_id), 1)
-
-
-def _atari_stack(env_id: str, **kwargs: Any) -> gym.Env[Any, Any]:
-    """The usual DQN/PPO Atari observation: 84×84 grey frames, frame skip 4, the last 4 stacked channel-first."""
-    from gymnasium.wrappers import AtariPreprocessing, FrameStackObservation
-
-    if env_id.startswith("ALE/"):
-        kwargs.setdefault("frameskip", 1)
-    env = gym.make(env_id, **kwargs)
-    env = AtariPreprocessing(env, noop_max=30, frame_skip=4, screen_size=84, grayscale_obs=True, terminal_on_life_loss=False)
-    return FrameStackObservation(env, 4)
+#: The env family of an id (:func:`rad_wrappers.harness.env_family`).
+_family = env_family
 
 
 def make_env(env_id: str, observation_space: Any = None, **kwargs: Any) -> gym.Env[Any, Any]:
-    """``gym.make(env_id)`` with the registering imports done (highway-env, ale-py).
+    """The evaluation env of ``env_id``: :func:`rad_wrappers.harness.make_env` ``(purpose="eval")``, the
+    observation pipeline ``rad train`` trains on (on Atari: 84×84 grey frames, frame skip 4, the last
+    4 stacked channel-first; full games and the game's score); ``kwargs`` go to ``gym.make``.
 
-    For Atari ids, when ``observation_space`` (the model's) has the stacked 84×84 layout and the
-    raw env does not, the standard preprocessing is applied (:func:`_atari_stack`).
+    ``observation_space`` (the model's) is accepted for compatibility; the pipeline does not depend on it.
     """
-    if not isinstance(env_id, str) or not env_id:
-        raise InvalidArgumentError(f"`env_id` must be a registered Gymnasium id, got {env_id!r}", "env_id")
-    family = _family(env_id)
-    try:
-        if family == "highway" and not env_id.startswith("rad/"):  # the rad/ twins register on `import rad_wrappers`
-            import highway_env  # type: ignore[import-untyped]  # noqa: F401  (registers the envs)
-        elif family == "atari":
-            import ale_py
-
-            gym.register_envs(ale_py)
-    except ImportError as err:
-        raise InvalidArgumentError(f"{env_id!r} needs {err.name}: install it (pip install highway-env / ale-py)", "env_id") from None
-    try:
-        env = gym.make(env_id, **kwargs)
-    except gym.error.Error as err:
-        raise InvalidArgumentError(f"cannot make {env_id!r}: {err}", "env_id") from None
-    shape = getattr(observation_space, "shape", None)
-    if family == "atari" and shape is not None and tuple(env.observation_space.shape or ()) != tuple(shape):
-        env.close()
-        env = _atari_stack(env_id, **kwargs)
-    return env
+    del observation_space
+    return harness_make_env(env_id, purpose="eval", env_kwargs=kwargs)
 
 
 def _check_env_fits(env: gym.Env[Any, Any], model: Any, env_id: str) -> None:
@@ -276,7 +216,7 @@ def _policy_attack(
 
 
 def _wrap(
-    env: gym.Env[Any, Any], victim: Any, attack: Any, name: str, t_adv: int, seed: int, options: dict[str, Any]
+    env: gym.Env[Any, Any], victim: Any, attack: Any, name: str, t_adv: int, seed: int, options: dict[str, Any], phase: int = 0
 ) -> gym.Env[Any, Any]:
     from rad_wrappers.attack_wrappers import CriticalPoint, ObservationAttack, TimedAttack
     from rad_wrappers.schedules import Every, Never
@@ -286,7 +226,7 @@ def _wrap(
     if name == "critical":
         keys = ("m", "n", "delta", "max_sequences", "damage", "reward_scale")
         return CriticalPoint(env, victim, attack, seed=seed, **{k: options[k] for k in keys if options.get(k) is not None})
-    schedule = Never() if name == "none" else Every(t_adv)
+    schedule = Never() if name == "none" else Every(t_adv, offset=phase % t_adv)
     return ObservationAttack(env, victim, attack, schedule=schedule, seed=seed)
 
 
@@ -357,7 +297,8 @@ class EvalResult:
 def _stem(config: dict[str, Any]) -> str:
     env = config["env_id"].replace("/", "_")
     eps = "" if config["attack"] == "none" else f"_eps{config['eps']:.6g}"
-    return f"{env}_{config['algo']}_{config['attack']}{eps}_tadv{config['t_adv']}_seed{config['seed']}"
+    repeat = f"_rep{config['repeat']}" if config.get("repeat") else ""
+    return f"{env}_{config['algo']}_{config['attack']}{eps}_tadv{config['t_adv']}_seed{config['seed']}{repeat}"
 
 
 def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -488,6 +429,7 @@ def evaluate(
     out: str | None = None,
     progress: bool = False,
     algo: str | None = None,
+    repeat: int = 0,
 ) -> EvalResult:
     """Runs ``episodes`` seeded episodes of ``model`` on ``env_id`` under ``attack`` and measures them.
 
@@ -521,6 +463,9 @@ def evaluate(
         out: a folder to write ``<stem>.json`` and ``<stem>.csv`` into (:meth:`EvalResult.write`); ``None``: none.
         progress: show a tqdm bar on stderr.
         algo: the name recorded in ``config`` (default: the model's class name in lower case).
+        repeat: which repeat of the same episode seeds this is (the protocol's repeats): repeat ``r``
+            draws the attack's randomness from a seed derived from ``(seed, r)`` (:func:`repeat_seed`) and
+            shifts the attacked phase of ``Every(t_adv)`` by ``r`` steps; repeat 0 is the plain evaluation.
 
     Returns:
         The :class:`EvalResult`.
@@ -540,50 +485,55 @@ def evaluate(
         >>> result.summary["attacks"] == sum(row["attacks"] for row in result.rows)
         True
     """
-    if not isinstance(attack, str) or attack not in ATTACKS:
-        raise UnknownChoiceError(f"unknown attack {attack!r}: choose one of {', '.join(ATTACKS)}", "attack")
-    episodes = _positive_int(episodes, "episodes")
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise InvalidArgumentError(f"`seed` must be an int >= 0, got {seed!r}", "seed")
-    seed = int(seed)
-    t_adv = default_t_adv(env_id) if t_adv is None else _positive_int(t_adv, "t_adv")
-    if eps is None and attack != "policy":
-        eps = DEFAULT_EPS
-    if eps is not None and (isinstance(eps, bool) or not isinstance(eps, numbers.Real) or not math.isfinite(eps) or eps < 0):
-        raise InvalidArgumentError(f"`eps` must be a finite number >= 0, got {eps!r}", "eps")
-    eps = None if eps is None else float(eps)
-    if norm not in ("linf", "l2"):
-        raise UnknownChoiceError(f"unknown norm {norm!r}: choose 'linf' or 'l2'", "norm")
-    if budget is not None and beta is not None:
-        raise InvalidArgumentError("give at most one of `beta` and `budget` for the timed attack", "beta")
-    if attack == "timed" and beta is None and budget is None:
-        budget = 0.25  # the timed attack's default: the top quarter of steps
+    protocol = EvalProtocol(
+        env_id, attack=attack, eps=eps, norm=norm, episodes=episodes, seed=seed, repeat=repeat, t_adv=t_adv,
+        attack_kwargs=dict(attack_kwargs or {}), beta=beta, budget=budget, m=m, n=n, delta=delta, max_sequences=max_sequences,
+        damage=damage, adversary_algo=adversary_algo, adversary_mode=adversary_mode, env_kwargs=dict(env_kwargs or {}),
+    )  # fmt: skip
+    return run_protocol(model, protocol, vec_normalize=vec_normalize, adversary=adversary, out=out, progress=progress, algo=algo)
+
+
+def run_protocol(
+    model: Any, protocol: EvalProtocol, vec_normalize: Any = None, adversary: Any = None, out: str | None = None,
+    progress: bool = False, algo: str | None = None,
+) -> EvalResult:
+    """Runs the evaluation ``protocol`` (:class:`~rad_wrappers.harness.protocol.EvalProtocol`) of ``model``.
+
+    ``vec_normalize`` (a ``VecNormalize`` or its ``.pkl`` path), ``adversary`` (``policy``: a model, a saved
+    path or a :class:`~rad_wrappers.attacks.PolicyAttack`), ``out``, ``progress`` and ``algo`` are as in
+    :func:`evaluate`, whose keyword arguments are the protocol's fields.
+    """
+    p = protocol
+    env_id, attack, eps, norm, seed, repeat, t_adv = p.env_id, p.attack, p.eps, p.norm, p.seed, p.repeat, p.t_adv
+    assert t_adv is not None  # EvalProtocol fills it in
+    attack_seed = repeat_seed(seed, repeat)
+    attack_kwargs = p.attack_kwargs
     if isinstance(vec_normalize, (str, os.PathLike)):
         vec_normalize = load_vec_normalize(str(vec_normalize))
     from rad_wrappers.victims import from_sb3
 
     victim = from_sb3(model, vec_normalize=vec_normalize)
-    base = make_env(env_id, model.observation_space, **(env_kwargs or {}))
+    base = make_env(env_id, model.observation_space, **p.env_kwargs)
     try:
         _check_env_fits(base, model, env_id)
         if attack == "policy":
-            atk = _policy_attack(eps, norm, seed, dict(attack_kwargs or {}), adversary, adversary_algo, adversary_mode, victim.normalised)
+            atk = _policy_attack(eps, norm, attack_seed, dict(attack_kwargs), adversary, p.adversary_algo, p.adversary_mode, victim.normalised)
             eps, norm = float(np.max(atk.eps)), atk.norm  # the adversary's own radius and norm when it brought them
         else:
             assert eps is not None  # DEFAULT_EPS above
-            atk = _build_attack(attack, eps, norm, seed, dict(attack_kwargs or {}))
-        options = {"beta": beta, "budget": budget, "m": m, "n": n, "delta": delta, "max_sequences": max_sequences}
+            atk = _build_attack(attack, eps, norm, attack_seed, dict(attack_kwargs))
+        options: dict[str, Any] = {"beta": p.beta, "budget": p.budget, "m": p.m, "n": p.n, "delta": p.delta, "max_sequences": p.max_sequences}
         if attack == "critical":
             from rad_wrappers.attack_wrappers.critical import critic_reward_scale
 
-            options.update(damage=damage, reward_scale=critic_reward_scale(vec_normalize))
-        env = _wrap(base, victim, atk, attack, t_adv, seed, options)
+            options.update(damage=p.damage, reward_scale=critic_reward_scale(vec_normalize))
+        env = _wrap(base, victim, atk, attack, t_adv, attack_seed, options, phase=repeat)
         agent = _Agent(model, victim)
         rows = []
         from tqdm import tqdm  # type: ignore[import-untyped]
 
-        with tqdm(total=episodes, desc=f"{env_id} {attack}", unit="ep", disable=not progress, file=sys.stderr) as bar:
-            for i in range(episodes):
+        with tqdm(total=p.episodes, desc=f"{env_id} {attack}", unit="ep", disable=not progress, file=sys.stderr) as bar:
+            for i in range(p.episodes):
                 rows.append(_run_episode(env, agent, i, seed + i))
                 bar.set_postfix(ret=f"{rows[-1]['return']:.1f}", attacks=rows[-1]["attacks"])
                 bar.update()
@@ -596,10 +546,11 @@ def evaluate(
         "eps": eps if attack != "none" else 0.0,
         "norm": norm,
         "t_adv": t_adv,
-        "episodes": episodes,
+        "episodes": p.episodes,
         "seed": seed,
+        "repeat": repeat,
         "normalised": bool(victim.normalised),
-        "attack_kwargs": {k: _jsonable(v) for k, v in (attack_kwargs or {}).items()},
+        "attack_kwargs": {k: _jsonable(v) for k, v in attack_kwargs.items()},
         "options": {k: v for k, v in options.items() if v is not None},
         "date": datetime.date.today().isoformat(),
     }
@@ -607,6 +558,20 @@ def evaluate(
     if out is not None:
         result.write(out)
     return result
+
+
+def repeat_seed(seed: int, repeat: int) -> int:
+    """The seed of the attack's draws in repeat ``repeat`` of an evaluation seeded ``seed``: ``seed`` itself
+    for repeat 0 (the plain evaluation), else one derived from ``(seed, repeat)``."""
+    if repeat == 0:
+        return int(seed)
+    from rad_wrappers.attacks.base import derive_seed
+
+    return derive_seed(int(seed), _REPEAT_TAG, int(repeat)) % (2**63)
+
+
+#: The tag of :func:`repeat_seed`'s derivation (apart from the attacks' own tags).
+_REPEAT_TAG = 0x5E9EA7
 
 
 def _jsonable(value: Any) -> Any:
@@ -619,184 +584,13 @@ def _jsonable(value: Any) -> Any:
 
 # -- the command --------------------------------------------------------------------
 
-#: ``err.arg`` of a RadError → the command-line option to name in the message.
-_OPTIONS = {
-    "model": "--model",
-    "algo": "--algo",
-    "env_id": "--env",
-    "env": "--env",
-    "attack": "--attack",
-    "eps": "--eps",
-    "episodes": "--episodes",
-    "seed": "--seed",
-    "t_adv": "--t-adv",
-    "norm": "--norm",
-    "vec_normalize": "--vec-normalize",
-    "adversary": "--adversary",
-    "adversary_algo": "--adversary-algo",
-    "mode": "--adversary-mode",
-    "path": "--adversary",
-    "beta": "--beta",
-    "fraction": "--budget",
-    "budget": "--budget",
-    "m": "--m",
-    "n": "--n",
-    "delta": "--delta",
-    "max_sequences": "--max-sequences",
-    "damage": "--damage",
-    "steps": "--steps",
-    "sgld_noise": "--sgld-noise",
-    "victim": "--model",
-}
-
-
-#: Which attacks take the attack options of the command line.
-_ATTACK_OPTIONS = {
-    "steps": ("pgd", "mad", "timed", "critical"),
-    "sgld_noise": ("mad",),
-    "objective": ("fgsm", "pgd"),
-}
-
-
-def _int_at_least(low: int, what: str) -> Any:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{what} must be an integer >= {low}, got {text!r}") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"{what} must be an integer >= {low}, got {value}")
-        return value
-
-    return parse
-
-
-def _number(what: str, low: float | None = None, high: float | None = None) -> Any:
-    def parse(text: str) -> float:
-        from rad_wrappers.demo import parse_eps
-
-        try:
-            value = parse_eps(text)
-        except argparse.ArgumentTypeError:
-            raise argparse.ArgumentTypeError(f"{what} must be a number, got {text!r}") from None
-        if not math.isfinite(value) or (low is not None and value < low) or (high is not None and value > high):
-            bounds = f" in [{low}, {high}]" if high is not None else f" >= {low}" if low is not None else ""
-            raise argparse.ArgumentTypeError(f"{what} must be a finite number{bounds}, got {text!r}")
-        return value
-
-    return parse
-
-
-def _eps(text: str) -> float:
-    from rad_wrappers.demo import parse_eps
-
-    value = parse_eps(text)  # raises ArgumentTypeError naming the fraction form
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"eps must be a finite number >= 0 such as 0.05 or 3/255, got {text!r}")
-    return value
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The ``rad eval`` argument parser."""
-    algos = sorted(algorithms())
-    p = argparse.ArgumentParser(
-        prog="rad eval",
-        description="Evaluate a trained SB3 agent under an observation attack (the paper's testing protocol).",
-        epilog="Writes <out>/<env>_<algo>_<attack>_eps<eps>_tadv<t>_seed<seed>.json and .csv. See docs/eval.md.",
-    )
-    p.add_argument("--model", required=True, help="the .zip written by model.save")
-    p.add_argument("--algo", required=True, type=_canonical, choices=algos, help="the algorithm that saved it")
-    p.add_argument("--env", required=True, dest="env_id", help="Gymnasium env id, e.g. CartPole-v1, Hopper-v5, highway-fast-v0")
-    p.add_argument("--attack", default="none", choices=ATTACKS, help="the attack (default: none)")
-    p.add_argument("--eps", type=_eps, default=None, help="radius in the policy's input space; fractions like 3/255 work (default: 3/255; policy: the adversary's)")
-    p.add_argument("--norm", default="linf", choices=("linf", "l2"), help="the ball's norm (default: linf)")
-    p.add_argument("--episodes", type=_int_at_least(1, "episodes"), default=50, help="episodes (default: 50)")
-    p.add_argument("--seed", type=_int_at_least(0, "seed"), default=0, help="episode i is reset with seed+i; also seeds the attack (default: 0)")
-    p.add_argument("--t-adv", type=_int_at_least(1, "t-adv"), default=None, help="attack every t-adv steps (default: 2 highway, 5 Atari, else 1)")
-    p.add_argument("--out", default=None, help="folder for the JSON and CSV results (default: write none)")
-    p.add_argument("--vec-normalize", default=None, help="the VecNormalize .pkl the model was trained under (eps is then in normalised units)")
-    p.add_argument("--steps", type=_int_at_least(1, "steps"), default=None, help="pgd/mad/timed/critical: gradient steps (default: 10)")
-    p.add_argument("--sgld-noise", type=_number("sgld-noise", low=0.0), default=None, help="mad: SGLD noise β (default: 1)")
-    p.add_argument("--objective", choices=("auto", "action", "critic"), default=None, help="pgd/fgsm on continuous actions: what to maximise")
-    g = p.add_argument_group("policy attack")
-    g.add_argument("--adversary", default=None, help="the adversary's .zip")
-    g.add_argument("--adversary-algo", type=_canonical, choices=algos, default=None, help="its algorithm (default: its adversary.json's, else dqn)")
-    g.add_argument(
-        "--adversary-mode",
-        choices=("auto", "neighbourhood", "continuous", "director", "index", "delta"),
-        default="auto",
-        help="neighbourhood (alias index): pick a neighbour; continuous (alias delta): a bounded shift; director: PA-AD "
-        "(default auto: its adversary.json's, else by its action space)",
-    )
-    g = p.add_argument_group("timed attack (Lin et al. 2017): give at most one of --beta, --budget")
-    g.add_argument("--beta", type=_number("beta"), default=None, help="attack where the victim's preference >= beta")
-    g.add_argument("--budget", type=_number("budget", 0.0, 1.0), default=None, help="attack the top share of steps by preference (default: 0.25)")
-    g = p.add_argument_group("critical point attack (Sun et al. 2020)")
-    g.add_argument("--m", type=_int_at_least(1, "m"), default=None, help="planning horizon (default: 10)")
-    g.add_argument("--n", type=_int_at_least(1, "n"), default=None, help="forced steps (default: 2)")
-    g.add_argument("--delta", type=_number("delta"), default=None, help="damage threshold Δ (default: 0)")
-    g.add_argument("--max-sequences", type=_int_at_least(1, "max-sequences"), default=None, help="forced sequences per plan (default: 64)")
-    g.add_argument(
-        "--damage",
-        choices=("auto", "return", "value", "termination"),
-        default=None,
-        help="damage metric: auto (termination first, then the victim's bootstrapped value loss, or the return lost), "
-        "return (the return lost over m steps), value, termination (default: auto)",
-    )
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    return p
-
 
 def main(argv: list[str] | None = None) -> int:
-    """``rad eval``: prints the summary, writes the files; bad input exits with status 2 and names the option."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.beta is not None and args.budget is not None:
-        parser.error("argument --budget: give at most one of --beta and --budget")
-    if args.attack == "policy" and args.adversary is None:
-        parser.error("argument --adversary: --attack policy needs a trained adversary: pass --adversary PATH --adversary-algo ALGO")
-    attack_kwargs = {}
-    for key, value in (("steps", args.steps), ("sgld_noise", args.sgld_noise), ("objective", args.objective)):
-        if value is None:
-            continue
-        if args.attack not in _ATTACK_OPTIONS[key]:
-            flag = "--" + key.replace("_", "-")
-            parser.error(f"argument {flag}: applies to --attack {'/'.join(_ATTACK_OPTIONS[key])}, not {args.attack}")
-        attack_kwargs[key] = value
-    try:
-        model = load_model(args.model, args.algo)
-        result = evaluate(
-            model,
-            args.env_id,
-            attack=args.attack,
-            eps=args.eps,
-            episodes=args.episodes,
-            seed=args.seed,
-            t_adv=args.t_adv,
-            norm=args.norm,
-            vec_normalize=args.vec_normalize,
-            attack_kwargs=attack_kwargs,
-            beta=args.beta,
-            budget=args.budget,
-            m=args.m,
-            n=args.n,
-            delta=args.delta,
-            max_sequences=args.max_sequences,
-            damage=args.damage,
-            adversary=args.adversary,
-            adversary_algo=args.adversary_algo,
-            adversary_mode=args.adversary_mode,
-            progress=not args.no_progress,
-            algo=args.algo,
-        )
-    except RadError as err:
-        option = _OPTIONS.get(err.arg or "")
-        parser.error(f"argument {option}: {err}" if option else str(err))
-    print(result.format_summary())
-    if args.out is not None:
-        paths = result.write(args.out)
-        print(f"wrote {paths['json']} and {paths['csv']}")
-    return 0
+    """``rad eval``: prints the summary, writes the files; bad input exits with status 2 and names the option
+    (the parser is :func:`rad_wrappers.cli.build_parser` ``("eval")``)."""
+    from rad_wrappers.cli import run
+
+    return run("eval", argv)
 
 
 if __name__ == "__main__":

@@ -9,14 +9,22 @@ or ``--recipe PATH``; ``--set key=value`` overrides an entry of the algorithm's 
 - ``config.json``: the resolved configuration (written first; ``--resume`` reuses it);
 - ``checkpoints/step_<N>.zip`` (+ ``replay_<N>.pkl`` for off-policy algorithms): written
   atomically every ``--checkpoint-freq`` steps and on interruption; the last two are kept;
-- ``tb/``: tensorboard logs; ``final.zip``: the trained model; ``summary.json``.
+- ``tb/``: tensorboard logs; ``final.zip``: the trained model; ``summary.json``;
+- ``vecnormalize.pkl`` (and ``checkpoints/vecnormalize_<N>.pkl`` beside each checkpoint) when the
+  algorithm's section says ``normalize: true`` (or a mapping of VecNormalize options): the training
+  VecEnv is then wrapped in SB3's ``VecNormalize`` and ``--resume`` restores its statistics.
+
+The env is :func:`rad_wrappers.harness.make_env` ``(purpose="train")``: the observation pipeline
+``rad eval`` uses, plus Monitor (and on Atari life-loss terminals and reward clipping).
+Recipe strings become objects when the model is built (:func:`rad_wrappers.harness.model_kwargs`):
+``policy_kwargs.activation_fn: tanh`` and ``learning_rate: lin_3e-4`` (a linear schedule to 0).
 
 ``--resume`` continues from the newest checkpoint to the same ``--timesteps`` total.
 """
 
 from __future__ import annotations
 
-import argparse
+import copy
 import json
 import os
 import pathlib
@@ -31,31 +39,24 @@ import yaml
 from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
-from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecTransposeImage
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecNormalize
 
 from rad_wrappers._io import atomic_write, atomic_write_json
-from rad_wrappers.demo import parse_eps
+from rad_wrappers.cli import parse_eps
 from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
+from rad_wrappers.harness import algo_class, env_family, model_kwargs, register_env_family, vec_normalize_kwargs
+from rad_wrappers.harness.envs import make_env as make_task_env
+from rad_wrappers.harness.envs import member_seed
+from rad_wrappers.harness.runs import VECNORMALIZE
 
 __all__ = ["TrainConfig", "train", "main", "recipe_family", "load_recipe", "make_env", "Checkpoints", "interrupted_message"]
 
 ALGOS = ("dqn", "ppo", "rad-drn", "rad-drn-util", "rad-ppo")
 AGENTS_DIR = pathlib.Path(__file__).resolve().parent.parent / "agents"
-_HIGHWAY = re.compile(r"^(highway|highway-fast|merge|roundabout|intersection|racetrack|exit|two-way|u-turn|lane-keeping|parking)-v\d+$")
-_MUJOCO = re.compile(r"^(Hopper|Walker2d|HalfCheetah|Ant|Humanoid|HumanoidStandup|Swimmer|Reacher|Pusher|InvertedPendulum|InvertedDoublePendulum)-v\d+$")
 
-
-def recipe_family(env_id: str) -> str:
-    """The recipe family of an env id: ``highway`` (highway-env's ids and their ``rad/`` twins), ``mujoco``, ``atari`` or ``classic``."""
-    if env_id.startswith("ALE/") or env_id.endswith("NoFrameskip-v4"):
-        return "atari"
-    if _HIGHWAY.match(env_id.removeprefix("rad/")):
-        return "highway"
-    if _MUJOCO.match(env_id):
-        return "mujoco"
-    return "classic"
+#: The recipe family of an env id (an alias of :func:`rad_wrappers.harness.env_family`).
+recipe_family = env_family
 
 
 def _coerce(text: str) -> Any:
@@ -88,8 +89,26 @@ def apply_overrides(recipe: dict[str, Any], overrides: list[str] | None) -> dict
     return recipe
 
 
+def _merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``extra`` written into it, mappings merged key by key (a new dict; neither is changed)."""
+    out = copy.deepcopy(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
 def load_recipe(env_id: str, algo: str, path: str | None = None, overrides: list[str] | None = None) -> dict[str, Any]:
-    """The resolved recipe of ``algo`` for ``env_id``: family defaults, the algorithm's section, overrides."""
+    """The resolved recipe of ``algo`` for ``env_id``: family defaults, the algorithm's section, the
+    section's ``envs: {<env id>: {...}}`` entry for ``env_id`` (merged key by key; a ``rad/`` twin takes
+    its highway-env id's), then the ``--set`` overrides.
+
+    The section's keys besides ``policy``, ``n_envs`` and ``kwargs`` are kept as they are: ``normalize``
+    (VecNormalize, see :func:`rad_wrappers.harness.vec_normalize_kwargs`), ``timesteps`` (the budget
+    per ``rad bench --budget``, :func:`rad_wrappers.harness.budget_timesteps`), ``beta``, ``n_episodes``.
+    """
     file = pathlib.Path(path) if path else AGENTS_DIR / f"{recipe_family(env_id)}.yaml"
     if not file.is_file():
         raise InvalidArgumentError(f"--recipe {file} does not exist: pass a YAML recipe (see agents/)", "recipe")
@@ -101,7 +120,13 @@ def load_recipe(env_id: str, algo: str, path: str | None = None, overrides: list
             f"{'continuous actions rule out the Q-learning algorithms; ' if 'mujoco' in file.name else ''}pick one of those or pass --recipe",
             "algo",
         )
-    section = dict(data[algo])
+    section = copy.deepcopy(dict(data[algo] or {}))
+    per_env = section.pop("envs", None) or {}
+    if not isinstance(per_env, dict):
+        raise InvalidArgumentError(f"the {algo} section of {file.name}: envs must map env ids to entries, got {per_env!r}", "recipe")
+    for key in (env_id.removeprefix("rad/"), env_id):
+        if isinstance(per_env.get(key), dict):
+            section = _merge(section, per_env[key])
     recipe = {
         "ccer": dict(data.get("ccer", {"eps": 3 / 255, "k": 10, "norm": "linf"})),
         "oracle": dict(data.get("oracle", {}) or {}),
@@ -131,30 +156,17 @@ class TrainConfig:
     regret_model: str | None = None
 
 
-def _import_env_family(env_id: str) -> None:
-    family = recipe_family(env_id)
-    if family == "highway" and not env_id.startswith("rad/"):  # the rad/ twins register on `import rad_wrappers`
-        import highway_env  # noqa: F401  (registers the envs)
-    elif family == "atari":
-        import ale_py
-
-        gym.register_envs(ale_py)
-    if env_id.startswith("rad/"):
-        import rad_wrappers.envs  # noqa: F401
+#: The registering imports of an env id (an alias of :func:`rad_wrappers.harness.register_env_family`).
+_import_env_family = register_env_family
 
 
 def make_env(cfg: TrainConfig, rank: int = 0) -> Callable[[], gym.Env[Any, Any]]:
-    """A thunk building member ``rank``: the env, Monitor (so logged returns are the task's), the CCER wrapper."""
+    """A thunk building member ``rank``: the harness's training env (:func:`rad_wrappers.harness.make_env`,
+    Monitor included, so logged returns are the task's), then the algorithm's regret wrapper."""
 
     def thunk() -> gym.Env[Any, Any]:
-        _import_env_family(cfg.env)
-        env = gym.make(cfg.env)
-        if recipe_family(cfg.env) == "atari":
-            from stable_baselines3.common.atari_wrappers import AtariWrapper
-
-            env = AtariWrapper(env)
-        env = Monitor(env)
-        seed = cfg.seed * 1000 + rank
+        seed = member_seed(cfg.seed, rank)
+        env = make_task_env(cfg.env, seed=cfg.seed, rank=rank, purpose="train")
         ccer = cfg.recipe["ccer"]
         oracle: Any = "auto"
         if cfg.algo in ("rad-drn", "rad-ppo", "rad-drn-util"):
@@ -162,6 +174,8 @@ def make_env(cfg: TrainConfig, rank: int = 0) -> Callable[[], gym.Env[Any, Any]]
 
             oracle = for_env(env, **{"seed": seed, **cfg.recipe.get("oracle", {})})
         wrap_kwargs: dict[str, Any] = {"k": int(ccer["k"]), "norm": ccer.get("norm", "linf"), "seed": seed}
+        if ccer.get("mode") is not None:  # how the K neighbours are drawn (CCERReward's `mode`: uniform, sign)
+            wrap_kwargs["mode"] = ccer["mode"]
         if cfg.algo == "rad-drn":
             from rad_wrappers.sb3 import RadDRN
 
@@ -181,20 +195,35 @@ def make_env(cfg: TrainConfig, rank: int = 0) -> Callable[[], gym.Env[Any, Any]]
 
 
 def _vec_env(cfg: TrainConfig) -> VecEnv:
+    """The training VecEnv: the members, the recipe's VecFrameStack (not on Atari, whose env stacks its
+    own frames), and VecNormalize when the recipe says ``normalize``."""
     n = int(cfg.recipe.get("n_envs", 1)) if cfg.algo in ("ppo", "rad-ppo") else 1
     venv: VecEnv = DummyVecEnv([make_env(cfg, i) for i in range(n)])
     venv.seed(cfg.seed)
-    if cfg.recipe.get("frame_stack"):
-        venv = VecFrameStack(venv, int(cfg.recipe["frame_stack"]))
-    if recipe_family(cfg.env) == "atari":
-        venv = VecTransposeImage(venv)
+    stack = int(cfg.recipe.get("frame_stack") or 0)
+    if env_family(cfg.env) == "atari":
+        from rad_wrappers.harness.envs import ATARI_FRAME_STACK
+
+        if stack not in (0, ATARI_FRAME_STACK):
+            raise InvalidArgumentError(
+                f"frame_stack {stack}: the Atari env stacks {ATARI_FRAME_STACK} frames itself; set frame_stack: {ATARI_FRAME_STACK}", "set"
+            )
+    elif stack:
+        venv = VecFrameStack(venv, stack)
+    options = vec_normalize_kwargs(cfg.recipe)
+    if options is not None:
+        venv = VecNormalize(venv, **options)
     return venv
 
 
 def _algo_class(algo: str) -> type[BaseAlgorithm]:
-    from rad_wrappers.evaluate import _algo_class as model_class
+    return cast(type[BaseAlgorithm], algo_class(algo))
 
-    return cast(type[BaseAlgorithm], model_class(algo))
+
+def _save_stats(venv: Any, path: pathlib.Path) -> None:
+    """Writes the VecNormalize statistics of ``venv`` to ``path`` atomically (nothing without VecNormalize)."""
+    if isinstance(venv, VecNormalize):
+        atomic_write(path, lambda tmp: venv.save(tmp), ".pkl")
 
 
 class Checkpoints(BaseCallback):
@@ -206,6 +235,9 @@ class Checkpoints(BaseCallback):
     ``train()``, it would not, and a resumed run would skip that rollout's update), and every
     transition collected so far is in the replay buffer, so a resumed run loses none of them.
     """
+
+    #: The VecNormalize statistics beside each checkpoint: ``<stats_prefix>_<N>.pkl``.
+    stats_prefix = "vecnormalize"
 
     def __init__(self, directory: pathlib.Path, freq: int, keep: int = 2) -> None:
         super().__init__()
@@ -245,10 +277,12 @@ class Checkpoints(BaseCallback):
         atomic_write(path, lambda tmp: self.model.save(tmp), ".zip")
         if isinstance(self.model, OffPolicyAlgorithm):
             atomic_write(self.directory / f"replay_{n}.pkl", lambda tmp: cast(OffPolicyAlgorithm, self.model).save_replay_buffer(tmp), ".pkl")
+        _save_stats(self.model.get_env(), self.directory / f"{self.stats_prefix}_{n}.pkl")
         self._last = n
         for old in sorted(_checkpoints(self.directory))[: -self.keep]:
             old[1].unlink(missing_ok=True)
             (self.directory / f"replay_{old[0]}.pkl").unlink(missing_ok=True)
+            (self.directory / f"{self.stats_prefix}_{old[0]}.pkl").unlink(missing_ok=True)
         return path
 
 
@@ -292,7 +326,7 @@ def interrupted_message(directory: pathlib.Path) -> str:
 
 def _build(cfg: TrainConfig, venv: VecEnv, tb: str) -> BaseAlgorithm:
     cls = _algo_class(cfg.algo)
-    kwargs = dict(cfg.recipe.get("kwargs", {}))
+    kwargs = model_kwargs(cfg.recipe.get("kwargs", {}))
     return cls(cfg.recipe.get("policy", "MlpPolicy"), venv, seed=cfg.seed, tensorboard_log=tb, verbose=0, **kwargs)
 
 
@@ -312,7 +346,7 @@ def _train_utility(cfg: TrainConfig, out: pathlib.Path) -> dict[str, Any]:
     env = make_env(cfg)()
     episodes = int(cfg.recipe.get("n_episodes", 500))
     util = RadDRNUtility(value, regret, env, policy=cfg.recipe.get("policy", "MlpPolicy"), n_episodes=episodes, seed=cfg.seed,
-                         **cfg.recipe.get("kwargs", {}))  # fmt: skip
+                         **model_kwargs(cfg.recipe.get("kwargs", {})))  # fmt: skip
     util.learn()
     atomic_write(out / "final.zip", lambda tmp: util.save(tmp), ".zip")
     return {"episodes": episodes}
@@ -342,6 +376,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     found = _checkpoints(ckpt_dir) if resume else []
     if found:
         step, path = found[-1]
+        stats = ckpt_dir / f"{Checkpoints.stats_prefix}_{step}.pkl"
+        if isinstance(venv, VecNormalize) and stats.is_file():
+            venv = VecNormalize.load(str(stats), venv.venv)  # the statistics the checkpoint was trained with
         model = _algo_class(cfg.algo).load(path, env=venv, device="cpu", tensorboard_log=tb)
         replay = ckpt_dir / f"replay_{step}.pkl"
         if isinstance(model, OffPolicyAlgorithm) and replay.is_file():
@@ -360,6 +397,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         checkpoints.save_on_interrupt()
         raise
     atomic_write(out / "final.zip", lambda tmp: model.save(tmp), ".zip")
+    _save_stats(model.get_env(), out / VECNORMALIZE)
     returns = [ep["r"] for ep in model.ep_info_buffer] if model.ep_info_buffer else []
     summary = {
         "algo": cfg.algo,
@@ -374,41 +412,11 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     return summary
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="rad train", description=__doc__.split("\n\n")[0])
-    p.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
-    p.add_argument("--env", required=True, help="a gymnasium env id (highway-env, MuJoCo, ALE/..., classic control, rad/...)")
-    p.add_argument("--timesteps", type=int, required=True, help="total env steps (episodes for rad-drn-util come from the recipe)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the model, the envs and the neighbourhoods")
-    p.add_argument("--out", required=True, help="run directory (config, checkpoints, tensorboard logs, final model)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --out from its newest checkpoint")
-    p.add_argument("--recipe", help="a YAML recipe instead of agents/<family>.yaml")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a recipe entry, e.g. kwargs.learning_rate=1e-4")
-    p.add_argument("--checkpoint-freq", type=int, default=10_000, help="steps between checkpoints")
-    p.add_argument("--value-model", help="rad-drn-util: the trained DQN (final.zip)")
-    p.add_argument("--regret-model", help="rad-drn-util: the trained RAD-DRN (final.zip)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return p
-
-
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of ``rad train``."""
-    parser = _parser()
-    args = parser.parse_args(argv)
-    try:
-        if args.checkpoint_freq < 1:
-            raise InvalidArgumentError(f"--checkpoint-freq must be >= 1, got {args.checkpoint_freq}", "checkpoint-freq")
-        recipe = load_recipe(args.env, args.algo, args.recipe, args.set)
-        cfg = TrainConfig(args.algo, args.env, args.timesteps, args.seed, args.out, recipe, args.checkpoint_freq, args.value_model, args.regret_model)
-        summary = train(cfg, resume=args.resume, progress=not args.no_progress)
-    except (InvalidArgumentError, UnknownChoiceError) as e:
-        parser.error(str(e))
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: {interrupted_message(pathlib.Path(args.out) / 'checkpoints')}", file=sys.stderr)
-        raise SystemExit(130) from None
-    except gym.error.Error as e:
-        parser.error(f"--env {args.env}: {e}")
-    print(json.dumps(summary, indent=2))
+    """Entry point of ``rad train`` (the parser is :func:`rad_wrappers.cli.build_parser` ``("train")``)."""
+    from rad_wrappers.cli import run
+
+    run("train", argv)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ from typing import Any
 
 from rad_wrappers.error import InvalidArgumentError
 from rad_wrappers.oracles.base import RewardOracle
+from rad_wrappers.oracles.callable import CallableOracle
 from rad_wrappers.oracles.highway import HighwayReward
 from rad_wrappers.oracles.learned import LearnedRewardModel
 from rad_wrappers.oracles.mujoco import MujocoLocomotionReward
@@ -16,10 +17,12 @@ _ANALYTIC = (MujocoLocomotionReward, HighwayReward)
 
 
 def for_env(env: Any, **kwargs: Any) -> RewardOracle:
-    """The analytic reward oracle where one exists for ``env``, a :class:`LearnedRewardModel` otherwise.
+    """The exact or analytic reward oracle where one exists for ``env``, a :class:`LearnedRewardModel` otherwise.
 
-    The candidates, in order: :class:`MujocoLocomotionReward`, then :class:`HighwayReward`; the
-    first whose ``supports(env)`` says yes is built as ``cls(env)``. Otherwise the learned model
+    The candidates, in order: the env's own exact ``reward_of(observations, actions)`` when its
+    unwrapped core has one (such as :class:`~rad_wrappers.envs.RiskyPathEnv`), as an exact
+    :class:`CallableOracle`; :class:`MujocoLocomotionReward`, then :class:`HighwayReward`, the
+    first whose ``supports(env)`` says yes built as ``cls(env)``. Otherwise the learned model
     is built for the env's observation and action spaces (a vector env's single-member spaces).
 
     Args:
@@ -38,6 +41,9 @@ def for_env(env: Any, **kwargs: Any) -> RewardOracle:
         >>> type(oracle).__name__, oracle.is_fitted
         ('LearnedRewardModel', False)
     """
+    reward_of = getattr(getattr(env, "unwrapped", None), "reward_of", None)
+    if callable(reward_of):
+        return CallableOracle(reward_of, exact=True)
     for cls in _ANALYTIC:
         supports = getattr(cls, "supports", None)
         if supports is not None and supports(env):

@@ -82,11 +82,8 @@ def default_oracle(env: gym.Env[Any, Any], seed: int | None = None, **kwargs: An
     :class:`~rad_wrappers.oracles.CallableOracle`; otherwise :func:`rad_wrappers.oracles.for_env`
     (the analytic MuJoCo/highway oracles, else a learned reward model; ``kwargs`` configure it).
     """
-    from rad_wrappers.oracles import CallableOracle, for_env
+    from rad_wrappers.oracles import for_env
 
-    reward_of = getattr(env.unwrapped, "reward_of", None)
-    if callable(reward_of):
-        return CallableOracle(reward_of, exact=True)
     if seed is not None:
         kwargs.setdefault("seed", seed)
     return for_env(env, **kwargs)
@@ -319,16 +316,11 @@ def _option(name: str) -> str:
     return {"agent_overrides": "--set", "adversary_overrides": "--adversary-set"}.get(name, "--" + name.replace("_", "-"))
 
 
-def _make(env_id: str) -> gym.Env[Any, Any]:
-    from rad_wrappers.evaluate import make_env
-    from rad_wrappers.train import _import_env_family, recipe_family
+def _make(env_id: str, purpose: str = "eval") -> gym.Env[Any, Any]:
+    """``env_id``'s env from the harness's factory (:func:`rad_wrappers.harness.make_env`)."""
+    from rad_wrappers.harness import make_env
 
-    _import_env_family(env_id)
-    if recipe_family(env_id) == "atari":
-        from rad_wrappers.evaluate import _atari_stack
-
-        return _atari_stack(env_id)
-    return make_env(env_id)
+    return make_env(env_id, purpose=purpose)
 
 
 def _monitored(env: gym.Env[Any, Any]) -> Any:
@@ -523,10 +515,9 @@ class CHT:
         model.learn(timesteps, callback=CallbackList(callbacks), progress_bar=False)
 
     def _train_agent(self, k: int) -> None:
-        from stable_baselines3.common.monitor import Monitor
         from stable_baselines3.common.vec_env import DummyVecEnv
 
-        from rad_wrappers.evaluate import algorithms
+        from rad_wrappers.harness import algorithms
 
         cfg, recipe = self.config, self.agent_recipe
         seed = _seed_of(cfg.seed, _TAG_AGENT, k)
@@ -537,7 +528,7 @@ class CHT:
 
         def member(rank: int) -> Any:
             def thunk() -> gym.Env[Any, Any]:
-                env = Monitor(_make(cfg.env))
+                env = _make(cfg.env, purpose="train")  # Monitor included
                 oracle = default_oracle(env, seed=_seed_of(seed, rank, 2), **recipe.get("oracle", {}))
                 return LevelRegret(env, adversaries, weights, oracle, cfg.eps, output=output, seed=_seed_of(seed, rank, 3))
 
@@ -545,7 +536,9 @@ class CHT:
 
         venv = DummyVecEnv([member(i) for i in range(n_envs)])
         cls = algorithms()[cfg.agent]
-        kwargs = dict(recipe.get("kwargs", {}))
+        from rad_wrappers.harness import model_kwargs
+
+        kwargs = model_kwargs(recipe.get("kwargs", {}))  # activation_fn names and lin_<x> schedules made objects
         if cfg.agent == "rad-drn":
             kwargs["require_regret_env"] = False
         model = cls(recipe.get("policy", "MlpPolicy"), venv, seed=seed, verbose=0, device="cpu", **kwargs)
@@ -558,9 +551,7 @@ class CHT:
             gc.collect()
 
     def _train_adversary(self, k: int) -> None:
-        from stable_baselines3 import DQN, PPO
         from stable_baselines3.common.vec_env import DummyVecEnv
-
 
         cfg, recipe = self.config, self.adversary_recipe
         seed = _seed_of(cfg.seed, _TAG_ADVERSARY, k)
@@ -584,8 +575,10 @@ class CHT:
 
             # As rad attack-train: ATLA's reward normalisation, in training only (observations stay raw).
             venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=float(recipe.get("kwargs", {}).get("gamma", 0.99)))
-        cls = DQN if algo == "dqn" else PPO
-        model = cls(recipe.get("policy", "MlpPolicy"), venv, seed=seed, verbose=0, device="cpu", **dict(recipe.get("kwargs", {})))
+        from rad_wrappers.harness import algo_class, model_kwargs
+
+        cls = algo_class(algo)
+        model = cls(recipe.get("policy", "MlpPolicy"), venv, seed=seed, verbose=0, device="cpu", **model_kwargs(recipe.get("kwargs", {})))
         try:
             self._learn(model, cfg.adversary_timesteps)
             path = self.adversary_path(k)
