@@ -1,5 +1,5 @@
 # rad-wrappers: every target sets itself up (virtualenv, packages, Rust build).
-#   make demo   - the main job on its built-in default
+#   make demo   - the main job: `rad bench` on its built-in default (the demo suite, docs/bench.md)
 #   make test   - cargo tests of the core, then pytest
 #   make bench  - the benchmark ratios recorded in docs/benchmarks.md
 
@@ -31,7 +31,7 @@ venv: $(VENV)/.deps
 build: $(VENV)/.build
 
 demo: build
-	$(PY) -m rad_wrappers.demo
+	$(VENV)/bin/rad bench
 
 test-rust:
 	cargo test -p rad-core -p rad-highway --quiet
