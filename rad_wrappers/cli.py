@@ -432,7 +432,7 @@ def _bench_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--suite", default="demo", help="demo (default), highway, mujoco, atari, classic or all")
     p.add_argument("--envs", type=_names, nargs="+", default=None, help="env ids, space- or comma-separated (default: the suite's)")
-    p.add_argument("--methods", type=_names, nargs="+", default=None, help="methods (default: all, each where its action space allows)")
+    p.add_argument("--methods", type=_names, nargs="+", default=None, help="methods (default: all, each where its action space allows; the demo suite: dqn rad-drn rad-drn-util)")
     p.add_argument("--attacks", type=_names, nargs="+", default=None, help="attacks (default: all)")
     p.add_argument("--budget", default="small", help="smoke, small (default) or paper")
     p.add_argument("--workers", type=_int_at_least(1, "workers"), default=1, help="cells run in this many processes (default: 1)")
