@@ -22,8 +22,6 @@ import csv
 import datetime
 import io
 import json
-import math
-import numbers
 import os
 import pickle
 import sys
@@ -154,12 +152,6 @@ def _check_env_fits(env: gym.Env[Any, Any], model: Any, env_id: str) -> None:
 
 
 # -- the attack wrapper -------------------------------------------------------------
-
-
-def _positive_int(value: Any, arg: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < 1:
-        raise InvalidArgumentError(f"`{arg}` must be an int >= 1, got {value!r}", arg)
-    return int(value)
 
 
 def _build_attack(name: str, eps: float, norm: str, seed: int, attack_kwargs: dict[str, Any]) -> Any:
@@ -520,7 +512,7 @@ def run_protocol(
             atk = _policy_attack(eps, norm, attack_seed, dict(attack_kwargs), adversary, p.adversary_algo, p.adversary_mode, victim.normalised)
             eps, norm = float(np.max(atk.eps)), atk.norm  # the adversary's own radius and norm when it brought them
         else:
-            assert eps is not None  # DEFAULT_EPS above
+            assert eps is not None  # EvalProtocol gives DEFAULT_EPS to every attack but policy
             atk = _build_attack(attack, eps, norm, attack_seed, dict(attack_kwargs))
         options: dict[str, Any] = {"beta": p.beta, "budget": p.budget, "m": p.m, "n": p.n, "delta": p.delta, "max_sequences": p.max_sequences}
         if attack == "critical":

@@ -26,6 +26,7 @@ import numbers
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from rad_wrappers.attacks.base import check_positive_int
 from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
 from rad_wrappers.harness.families import default_t_adv
 
@@ -41,14 +42,8 @@ _NORMS = ("linf", "l2")
 _MODES = ("auto", "neighbourhood", "continuous", "director", "index", "delta")
 
 
-def _int(value: Any, arg: str, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < low:
-        raise InvalidArgumentError(f"`{arg}` must be an int >= {low}, got {value!r}", arg)
-    return int(value)
-
-
 def _optional_int(value: Any, arg: str, low: int) -> int | None:
-    return None if value is None else _int(value, arg, low)
+    return None if value is None else check_positive_int(value, arg, low)
 
 
 def _optional_real(value: Any, arg: str, low: float | None = None, high: float | None = None) -> float | None:
@@ -124,10 +119,10 @@ class EvalProtocol:
             raise UnknownChoiceError(f"unknown norm {self.norm!r}: choose 'linf' or 'l2'", "norm")
         if self.adversary_mode not in _MODES:
             raise UnknownChoiceError(f"unknown adversary mode {self.adversary_mode!r}: choose one of {', '.join(_MODES)}", "mode")
-        put("episodes", _int(self.episodes, "episodes", 1))
-        put("seed", _int(self.seed, "seed", 0))
-        put("repeat", _int(self.repeat, "repeat", 0))
-        put("t_adv", default_t_adv(self.env_id) if self.t_adv is None else _int(self.t_adv, "t_adv", 1))
+        put("episodes", check_positive_int(self.episodes, "episodes", 1))
+        put("seed", check_positive_int(self.seed, "seed", 0))
+        put("repeat", check_positive_int(self.repeat, "repeat", 0))
+        put("t_adv", default_t_adv(self.env_id) if self.t_adv is None else check_positive_int(self.t_adv, "t_adv", 1))
         eps = DEFAULT_EPS if self.eps is None and self.attack != "policy" else self.eps
         put("eps", _optional_real(eps, "eps", low=0.0))
         if self.beta is not None and self.budget is not None:
