@@ -24,14 +24,32 @@ __all__ = [
     "critical_choice",
     "poisson_level_weights",
     "MAX_LEVELS",
+    "MAX_ELEMENTS",
+    "MAX_SEQUENCES",
     "NumpyGenerator",
     "HighwaySim",
     "HighwaySnapshot",
     "HighwayVecSim",
     "__version__",
+    "_raise_for_test",
 ]
 
 __version__: str
+
+#: The most values one call allocates (2**31): a larger request (``k * N * D`` samples,
+#: ``max_sequences * n`` forced actions, draw counts) raises ``InvalidArgumentError`` naming the
+#: argument and the size before anything is allocated.
+MAX_ELEMENTS: int
+
+# Conventions of every function and class here: arrays may have any memory layout (C or
+# Fortran order, transposed, negative strides); a wrong dtype raises ``DtypeError``, a wrong
+# shape ``ShapeError``, an integer argument that is not an int or is out of range (``2**64``)
+# ``InvalidArgumentError`` naming it; no Rust panic escapes (it becomes ``InternalError``).
+
+def _raise_for_test(kind: str) -> None:
+    """Raises the error of ``kind`` as the extension raises it (tests of the error model):
+    ``"invalid"``, ``"shape"``, ``"unknown_choice"``, ``"out_of_bounds"``, ``"dtype"``,
+    ``"internal"``, a caught Rust panic ``"panic"`` or a poisoned lock ``"poisoned_lock"``."""
 
 @final
 class NeighbourhoodKernel:
@@ -64,12 +82,16 @@ class NeighbourhoodKernel:
         dtype: str | None = None,
     ) -> Self: ...
     def sample(self, obs: npt.NDArray[np.float32] | npt.NDArray[np.float64] | npt.NDArray[np.uint8]) -> npt.NDArray[np.generic]:
-        """``[N, K, D]`` samples of the ``[N, D]`` observations, same dtype."""
+        """``[N, K, D]`` samples of the ``[N, D]`` observations (any memory layout), same dtype.
+        ``DtypeError`` for another dtype or a non-array, ``ShapeError`` for another shape."""
     def sample_shaped(self, obs: object, out: npt.NDArray[np.generic] | None = None) -> npt.NDArray[np.generic] | None:
         """Samples of one observation ``obs_shape`` or a batch ``[N, *obs_shape]`` of the kernel's
         ``dtype`` (both given at construction), shaped ``[K, *obs_shape]`` / ``[N, K, *obs_shape]``
         and written into ``out`` when given (then returned); ``None`` for anything else (other
-        dtypes, shapes, non-contiguous arrays, non-arrays). A wrong ``out`` raises ``ShapeError``."""
+        dtypes, shapes, non-arrays). ``obs`` and ``out`` may have any memory layout (Fortran
+        order, transposed, negative strides): the samples are those of the C-order call. An
+        ``out`` of the wrong dtype raises ``DtypeError``, of the wrong shape ``ShapeError``, a
+        read-only one ``InvalidArgumentError``."""
     def reseed(self, seed: int) -> None:
         """Restarts every stream from ``seed``."""
     @property
@@ -96,12 +118,15 @@ def ccer_step_one(
     action: float | npt.NDArray[np.float64] | npt.NDArray[np.float32] | npt.NDArray[np.int64],
     env_reward: float | None = None,
 ) -> tuple[float, float, float]:
-    """:func:`ccer_step` for one observation (any shape) and one action, as floats."""
+    """:func:`ccer_step` on a batch of one: one observation (any shape, flattened) and one action,
+    the results as floats."""
 
 def ccer_regret(
     reward: npt.NDArray[np.float64], neighbour_rewards: npt.NDArray[np.float64]
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """``(regret [N], neighbour_min [N])`` with ``regret = reward - min_k neighbour_rewards[:, k]``."""
+    """``(regret [N], neighbour_min [N])`` with ``neighbour_min = min(reward, min_k neighbour_rewards[:, k])``
+    (the observed state counts in its own neighbourhood, ``z ∈ N(z)``) and
+    ``regret = reward - neighbour_min >= 0``. ``InvalidArgumentError`` for a NaN entry."""
 
 # --- MuJoCo locomotion oracle -------------------------------------------------
 
@@ -327,6 +352,9 @@ def critical_choice(damages: list[float], delta: float) -> int | None:
 # --- RAD-CHT ------------------------------------------------------------------
 
 MAX_LEVELS: int
+
+#: The most forced sequences one ``forced_sequences`` / ``forced_box_sequences`` call makes.
+MAX_SEQUENCES: int
 
 def poisson_level_weights(k: int) -> list[float]:
     """The weights over levels ``0..k-1`` of a level-``k`` player: Poisson(``λ = k - 1``) truncated to

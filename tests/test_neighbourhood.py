@@ -143,7 +143,7 @@ def test_unservable_spaces_and_observations() -> None:
 
 def test_kernel_rejects_wrong_dtype_directly() -> None:
     kernel = rw._core.NeighbourhoodKernel([0.1], [-1.0], [1.0], 3, "linf", "uniform", False, 0)
-    with pytest.raises(error.InvalidArgumentError, match="float32, float64 or uint8"):
+    with pytest.raises(error.DtypeError, match="float32, float64 or uint8"):
         kernel.sample(np.zeros((2, 1), dtype=np.int32))
     with pytest.raises(error.ShapeError):
         kernel.sample(np.zeros((2, 2)))
@@ -160,7 +160,7 @@ def test_sampling_into_a_reused_buffer_gives_the_same_samples() -> None:
     np.testing.assert_array_equal(buf, want)
     with pytest.raises(error.ShapeError, match="out"):
         sampler.sample(obs, out=np.empty((4, 5, 6), dtype=np.float32))
-    with pytest.raises(error.ShapeError, match="out"):
+    with pytest.raises(error.DtypeError, match="out"):
         sampler.sample(obs, out=np.empty((4, 5, 2, 3), dtype=np.float64))
     with pytest.raises(error.DtypeError, match="out"):
         sampler.sample(obs.astype(np.float64), out=buf)

@@ -95,6 +95,9 @@ impl AttackStepper {
         if !unit.is_finite() || unit <= 0.0 {
             return Err(CoreError::invalid("unit", format!("it is {unit}: pass a finite scale > 0 (1 for floats, 255 for uint8)")));
         }
+        if let Some(j) = (0..low.len()).find(|&j| !ball.eps_at(j, unit).is_finite()) {
+            return Err(CoreError::invalid("unit", format!("eps · unit overflows at feature {j} (unit {unit}): pass a smaller unit or eps")));
+        }
         Ok(AttackStepper { ball, low, high, unit, seed, streams: Vec::new() })
     }
 
@@ -129,6 +132,10 @@ impl AttackStepper {
         check_rows("centre", centre, None, self.dim())?;
         for (i, row) in centre.outer_iter().enumerate() {
             for (j, &v) in row.iter().enumerate() {
+                if v.is_infinite() {
+                    // An infinite observation has no threat set, even where the space is unbounded.
+                    return Err(CoreError::invalid("centre", format!("row {i}, feature {j} is {v}: pass finite observations")));
+                }
                 if v < self.low[j] || v > self.high[j] {
                     return Err(CoreError::OutOfBounds { arg: "centre", row: i, feature: j, value: v, low: self.low[j], high: self.high[j] });
                 }

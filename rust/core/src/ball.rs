@@ -74,6 +74,28 @@ pub fn check_bounds(low: &[f64], high: &[f64]) -> CoreResult<()> {
     Ok(())
 }
 
+/// `c + o` rounded toward `c` where rounding to nearest would leave `|result − c| > |o|`:
+/// a point at offset `o` stays no farther than `o` even when the ball's edge is not
+/// representable (a radius below the spacing of floats around a large centre). Infinite sums
+/// are left to the caller's clamps.
+#[inline]
+pub fn add_inward(c: f64, o: f64) -> f64 {
+    let v = c + o;
+    if v.is_finite() && (v - c).abs() > o.abs() {
+        if v > c {
+            v.next_down()
+        } else {
+            v.next_up()
+        }
+    } else {
+        v
+    }
+}
+
+/// The largest radius a ball takes: `f64::MAX / 256`, so a radius scaled to uint8 pixel levels
+/// (× 255) stays finite.
+pub const MAX_RADIUS: f64 = f64::MAX / 256.0;
+
 /// A ball of radius `eps` (one value, or one per feature) in norm `norm`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ball {
@@ -90,10 +112,10 @@ impl Ball {
                 "it is empty: pass one radius or one per observation feature",
             ));
         }
-        if let Some((j, e)) = eps.iter().enumerate().find(|(_, e)| !e.is_finite() || **e < 0.0) {
+        if let Some((j, e)) = eps.iter().enumerate().find(|(_, e)| !e.is_finite() || **e < 0.0 || **e > MAX_RADIUS) {
             return Err(CoreError::invalid(
                 "eps",
-                format!("entry {j} is {e}: every radius must be a finite number >= 0"),
+                format!("entry {j} is {e}: every radius must be a finite number in [0, {MAX_RADIUS:.1e}]"),
             ));
         }
         Ok(Ball { norm, eps })
@@ -211,27 +233,44 @@ impl Ball {
             Norm::Linf => {
                 for (j, (p, c)) in point.iter_mut().zip(centre).enumerate() {
                     let e = self.eps_at(j, unit);
-                    *p = p.clamp(c - e, c + e);
+                    let (lo, hi) = (add_inward(*c, -e).max(f64::MIN), add_inward(*c, e).min(f64::MAX));
+                    *p = p.clamp(lo, hi);
                 }
             }
             Norm::L2 => {
-                let q: f64 = point
-                    .iter()
-                    .zip(centre)
-                    .enumerate()
-                    .map(|(j, (p, c))| {
-                        let e = self.eps_at(j, unit);
-                        if e > 0.0 {
-                            ((p - c) / e).powi(2)
-                        } else {
-                            0.0
-                        }
-                    })
-                    .sum();
-                let scale = if q > 1.0 { 1.0 / q.sqrt() } else { 1.0 };
-                for (j, (p, c)) in point.iter_mut().zip(centre).enumerate() {
+                // The offset in the ellipsoid's normalised coordinates, t_j = (p_j − c_j) / ε_j,
+                // measured against its largest entry so the squared sum cannot overflow; an
+                // infinite entry (a point at infinity) keeps only the infinite directions.
+                let t = |j: usize, p: f64, c: f64| {
                     let e = self.eps_at(j, unit);
-                    *p = if e > 0.0 { c + (*p - c) * scale } else { *c };
+                    if e > 0.0 {
+                        (p - c) / e
+                    } else {
+                        0.0
+                    }
+                };
+                let peak = point.iter().zip(centre).enumerate().fold(0.0_f64, |m, (j, (p, c))| m.max(t(j, *p, *c).abs()));
+                if peak.is_infinite() {
+                    let count = point.iter().zip(centre).enumerate().filter(|(j, (p, c))| t(*j, **p, **c).is_infinite()).count() as f64;
+                    for (j, (p, c)) in point.iter_mut().zip(centre).enumerate() {
+                        let tj = t(j, *p, *c);
+                        *p = if tj.is_infinite() { add_inward(*c, self.eps_at(j, unit) * (tj.signum() / count.sqrt())).clamp(f64::MIN, f64::MAX) } else { *c };
+                    }
+                } else {
+                    let norm = if peak > 0.0 {
+                        peak * point.iter().zip(centre).enumerate().map(|(j, (p, c))| (t(j, *p, *c) / peak).powi(2)).sum::<f64>().sqrt()
+                    } else {
+                        0.0
+                    };
+                    for (j, (p, c)) in point.iter_mut().zip(centre).enumerate() {
+                        let e = self.eps_at(j, unit);
+                        if e <= 0.0 {
+                            *p = *c;
+                        } else if norm > 1.0 {
+                            // c + ε·t/‖t‖: the offset rebuilt from t, so no (p − c) overflows back.
+                            *p = add_inward(*c, e * (t(j, *p, *c) / norm)).clamp(f64::MIN, f64::MAX);
+                        }
+                    }
                 }
             }
         }
@@ -254,6 +293,23 @@ mod tests {
         let b = Ball::new(Norm::L2, vec![0.1, 0.2]).unwrap_or_else(|e| unreachable!("{e}"));
         assert!(b.check_dim(2).is_ok());
         assert!(matches!(b.check_dim(3), Err(CoreError::Shape { arg: "eps", .. })));
+    }
+
+    /// A radius below the float spacing around a large centre: the projection stays in the ball.
+    #[test]
+    fn projection_rounds_toward_the_centre() {
+        let c = -1_630_571_864_326.991_5;
+        let e = 1.6e-4;
+        let v = add_inward(c, e);
+        assert!(v - c <= e && v >= c, "{v} {c}");
+        let v = add_inward(c, -e);
+        assert!(c - v <= e && v <= c);
+        for norm in [Norm::Linf, Norm::L2] {
+            let b = Ball::new(norm, vec![e]).unwrap_or_else(|e| unreachable!("{e}"));
+            let mut p = [c + 1.0, 1e300];
+            b.project(&[c, 0.0], &mut p, &[f64::NEG_INFINITY; 2], &[f64::INFINITY; 2], 1.0);
+            assert!(b.contains(&[c, 0.0], &p, 1.0, 1e-12), "{norm:?}: {p:?}");
+        }
     }
 
     #[test]

@@ -13,7 +13,7 @@
 //! - [`critical_choice`]: the first sequence of largest damage, if that damage
 //!   exceeds `Δ`.
 
-use crate::error::{CoreError, CoreResult};
+use crate::error::{checked_size, CoreError, CoreResult};
 use crate::rng;
 use ndarray::{Array2, Array3};
 use rand::RngExt;
@@ -32,18 +32,40 @@ pub fn sequence_count(n_actions: usize, horizon: usize) -> Option<u64> {
     (n_actions as u64).checked_pow(h)
 }
 
+/// The most forced sequences one call makes: each is a rollout of the real env in Python, so a
+/// million per decision is already far past any useful search; the cap also bounds the set of
+/// sequences kept to draw distinct ones.
+pub const MAX_SEQUENCES: usize = 1 << 20;
+
+fn check_sequences(rows: usize, horizon: usize, per_step: usize) -> CoreResult<()> {
+    if rows > MAX_SEQUENCES {
+        return Err(CoreError::invalid(
+            "max_sequences",
+            format!("it asks for {rows} sequences: pass at most {MAX_SEQUENCES} (each one is a rollout of the env)"),
+        ));
+    }
+    checked_size("max_sequences", "max_sequences * n * action width (forced actions)", &[rows, horizon, per_step], 8).map(|_| ())
+}
+
 /// `[S, horizon]` forced action sequences over `0..n_actions`.
 pub fn discrete_sequences(n_actions: usize, horizon: usize, max_sequences: usize, seed: u64, draw: u64) -> CoreResult<Array2<i64>> {
     at_least_one("n_actions", n_actions, "the action space has no actions")?;
     at_least_one("n", horizon, "force at least one step (n >= 1)")?;
     at_least_one("max_sequences", max_sequences, "try at least one sequence")?;
-    let rows: Vec<Vec<i64>> = match sequence_count(n_actions, horizon) {
-        Some(total) if total <= max_sequences as u64 => (0..total).map(|i| digits(i, n_actions, horizon)).collect(),
-        _ => sample_distinct(n_actions, horizon, max_sequences, seed, draw),
+    if n_actions as u128 > i64::MAX as u128 {
+        return Err(CoreError::invalid("n_actions", format!("it is {n_actions}: the action codes are int64, so pass at most {}", i64::MAX)));
+    }
+    let total = sequence_count(n_actions, horizon);
+    let rows = match total {
+        Some(t) if t <= max_sequences as u64 => t as usize,
+        _ => max_sequences,
     };
-    let flat: Vec<i64> = rows.into_iter().flatten().collect();
-    let s = flat.len() / horizon;
-    Array2::from_shape_vec((s, horizon), flat).map_err(|e| CoreError::invalid("n", e.to_string()))
+    check_sequences(rows, horizon, 1)?;
+    let flat: Vec<i64> = match total {
+        Some(t) if t <= max_sequences as u64 => (0..t).flat_map(|i| digits(i, n_actions, horizon)).collect(),
+        _ => sample_distinct(n_actions, horizon, max_sequences, total, seed, draw),
+    };
+    Array2::from_shape_vec((rows, horizon), flat).map_err(|e| CoreError::internal(format!("shaping the sequences: {e}")))
 }
 
 /// Sequence number `i` in lexicographic order, the first step most significant.
@@ -56,15 +78,37 @@ fn digits(mut i: u64, base: usize, horizon: usize) -> Vec<i64> {
     out
 }
 
-/// `count` distinct sequences drawn uniformly (there are more than `count`).
-fn sample_distinct(base: usize, horizon: usize, count: usize, seed: u64, draw: u64) -> Vec<Vec<i64>> {
+/// A key of one sequence for the distinctness check: its exact number in base `base` when
+/// every sequence has one below 2^64 (`total` known), else a 128-bit hash of it (two distinct
+/// sequences share one with probability about 2^-128 per pair).
+fn sequence_key(seq: &[i64], base: usize, exact: bool) -> u128 {
+    if exact {
+        seq.iter().fold(0u128, |acc, &a| acc * base as u128 + a as u128)
+    } else {
+        use std::hash::{Hash, Hasher};
+        let half = |salt: u64| {
+            let mut h = std::collections::hash_map::DefaultHasher::new();
+            salt.hash(&mut h);
+            seq.hash(&mut h);
+            h.finish() as u128
+        };
+        (half(0) << 64) | half(0x9e37_79b9_7f4a_7c15)
+    }
+}
+
+/// `count` distinct sequences drawn uniformly (there are more than `count`), flattened.
+fn sample_distinct(base: usize, horizon: usize, count: usize, total: Option<u64>, seed: u64, draw: u64) -> Vec<i64> {
     let mut stream = rng::stream(seed, draw);
+    let exact = total.is_some();
     let mut seen = HashSet::with_capacity(count);
-    let mut out = Vec::with_capacity(count);
-    while out.len() < count {
-        let seq: Vec<i64> = (0..horizon).map(|_| stream.random_range(0..base) as i64).collect();
-        if seen.insert(seq.clone()) {
-            out.push(seq);
+    let mut out = Vec::with_capacity(count * horizon);
+    let mut seq = vec![0i64; horizon];
+    while out.len() < count * horizon {
+        for a in seq.iter_mut() {
+            *a = stream.random_range(0..base) as i64;
+        }
+        if seen.insert(sequence_key(&seq, base, exact)) {
+            out.extend_from_slice(&seq);
         }
     }
     out
@@ -84,6 +128,7 @@ pub fn box_sequences(low: &[f64], high: &[f64], horizon: usize, count: usize, se
         ));
     }
     let d = low.len();
+    check_sequences(count, horizon, d)?;
     let mut stream = rng::stream(seed, draw);
     let flat: Vec<f64> = (0..count * horizon * d)
         .map(|i| {
@@ -91,7 +136,7 @@ pub fn box_sequences(low: &[f64], high: &[f64], horizon: usize, count: usize, se
             low[j] + (high[j] - low[j]) * rng::unit(&mut stream)
         })
         .collect();
-    Array3::from_shape_vec((count, horizon, d), flat).map_err(|e| CoreError::invalid("n", e.to_string()))
+    Array3::from_shape_vec((count, horizon, d), flat).map_err(|e| CoreError::internal(format!("shaping the sequences: {e}")))
 }
 
 /// The index of the first largest damage if it exceeds `delta`, else `None`.
@@ -170,5 +215,19 @@ mod tests {
         assert!(matches!(discrete_sequences(0, 2, 4, 0, 0), Err(CoreError::InvalidValue { arg: "n_actions", .. })));
         assert!(matches!(discrete_sequences(2, 0, 4, 0, 0), Err(CoreError::InvalidValue { arg: "n", .. })));
         assert!(matches!(discrete_sequences(2, 2, 0, 0, 0), Err(CoreError::InvalidValue { arg: "max_sequences", .. })));
+    }
+
+    /// The case (m = 40, n = 40, max_sequences = 10^9) and a count past usize are refused
+    /// on `max_sequences` before anything is allocated.
+    #[test]
+    fn refuses_sizes_past_the_limit() {
+        for (a, n, s) in [(40, 40, 1_000_000_000), (2, 64, usize::MAX), (3, 1 << 40, 2)] {
+            let r = discrete_sequences(a, n, s, 0, 0);
+            assert!(matches!(r, Err(CoreError::InvalidValue { arg: "max_sequences", .. })), "{a} {n} {s}: {r:?}");
+        }
+        let r = box_sequences(&[0.0; 4], &[1.0; 4], 1 << 40, 1 << 30, 0, 0);
+        assert!(matches!(r, Err(CoreError::InvalidValue { arg: "max_sequences", .. })), "{r:?}");
+        // Enumerating all of a small set still works right at the cap.
+        assert_eq!(discrete_sequences(2, 20, MAX_SEQUENCES, 0, 0).map(|s| s.nrows()).ok(), Some(MAX_SEQUENCES));
     }
 }

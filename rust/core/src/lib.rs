@@ -18,5 +18,5 @@ pub mod rng;
 pub mod schedule;
 
 pub use ball::{Ball, Mode, Norm};
-pub use error::{CoreError, CoreResult};
+pub use error::{checked_size, CoreError, CoreResult, MAX_ELEMENTS};
 pub use neighbourhood::{NeighbourhoodSampler, ObsScalar};

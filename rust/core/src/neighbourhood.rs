@@ -6,7 +6,7 @@
 //! Large batches are split over threads by rows.
 
 use crate::ball::{Ball, Mode, Norm};
-use crate::error::{CoreError, CoreResult};
+use crate::error::{checked_size, CoreError, CoreResult};
 use crate::rng::{self, Bulk, Stream};
 use ndarray::{Array3, ArrayView2};
 
@@ -15,6 +15,9 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
     /// How many raw units one unit of `eps` is: 1 for floats, 255 for uint8
     /// (eps is given in [0, 1] units for images, as the literature does).
     const UNIT: f64;
+    /// The largest finite value of the type, as f64: samples are clamped to `±MAX` so a bound
+    /// near the type's end never rounds out to infinity.
+    const MAX: f64;
     /// Whether values are integers.
     const INTEGER: bool;
     /// Zero (all bits clear, so a zeroed buffer comes straight from the allocator).
@@ -40,16 +43,16 @@ pub trait ObsScalar: Copy + Send + Sync + 'static {
     fn row_bounds(centre: &[Self], radius: &[f64], _radius_t: &[Self], low: &[f64], high: &[f64], _unbounded: bool, lo: &mut [Self], hi: &mut [Self]) {
         for (((((l, h), c), r), low), high) in lo.iter_mut().zip(hi.iter_mut()).zip(centre).zip(radius).zip(low).zip(high) {
             let c = c.to_f64();
-            *l = Self::ceil_from((c - r).max(*low));
-            *h = Self::floor_from((c + r).min(*high));
+            *l = Self::ceil_from(crate::ball::add_inward(c, -r).max(*low).max(-Self::MAX));
+            *h = Self::floor_from(crate::ball::add_inward(c, *r).min(*high).min(Self::MAX));
         }
     }
-    /// Whether every value of `row` lies in `[low_j, high_j]` (and is not NaN).
+    /// Whether every value of `row` is finite and lies in `[low_j, high_j]`.
     fn row_in_bounds(row: &[Self], low: &[f64], high: &[f64]) -> bool {
         // Branch-free (vectorises); the caller locates a culprit only when there is one.
         row.iter().zip(low).zip(high).fold(true, |ok, ((v, lo), hi)| {
             let v = v.to_f64();
-            ok & (v >= *lo) & (v <= *hi)
+            ok & (v >= *lo) & (v <= *hi) & v.is_finite()
         })
     }
 }
@@ -126,6 +129,7 @@ fn for_each_sign(rng: &mut Bulk, d: usize, mut f: impl FnMut(usize, bool)) {
 
 impl ObsScalar for f64 {
     const UNIT: f64 = 1.0;
+    const MAX: f64 = f64::MAX;
     const INTEGER: bool = false;
     const ZERO: Self = 0.0;
     #[inline]
@@ -158,6 +162,7 @@ impl ObsScalar for f64 {
 
 impl ObsScalar for f32 {
     const UNIT: f64 = 1.0;
+    const MAX: f64 = f32::MAX as f64;
     const INTEGER: bool = false;
     const ZERO: Self = 0.0;
     #[inline]
@@ -216,6 +221,7 @@ impl ObsScalar for f32 {
 
 impl ObsScalar for u8 {
     const UNIT: f64 = 255.0;
+    const MAX: f64 = 255.0;
     const INTEGER: bool = true;
     const ZERO: Self = 0;
     #[inline]
@@ -337,6 +343,8 @@ impl NeighbourhoodSampler {
         }
         crate::ball::check_bounds(&low, &high)?;
         ball.check_dim(low.len())?;
+        // One observation's samples must fit in one call (see `crate::error::MAX_ELEMENTS`).
+        checked_size("k", "k * D (samples of one observation)", &[k, low.len()], 8)?;
         let full_u8_range = low.iter().all(|l| *l <= 0.0) && high.iter().all(|h| *h >= 255.0);
         Ok(NeighbourhoodSampler { ball, k, mode, include_centre, low, high, seed, streams: Vec::new(), threads: 1, full_u8_range })
     }
@@ -403,6 +411,11 @@ impl NeighbourhoodSampler {
                 if v.is_nan() {
                     return Err(CoreError::invalid("obs", format!("row {i}, feature {j} is NaN")));
                 }
+                if v.is_infinite() {
+                    // An infinite observation has no neighbourhood (inf ± eps is inf), even
+                    // where the space is unbounded.
+                    return Err(CoreError::invalid("obs", format!("row {i}, feature {j} is {v}: pass finite observations")));
+                }
                 if v < self.low[j] || v > self.high[j] {
                     return Err(CoreError::OutOfBounds {
                         arg: "obs",
@@ -418,10 +431,16 @@ impl NeighbourhoodSampler {
         Ok(())
     }
 
+    /// The number of values `[n, K, D]` that sampling `n` observations makes, if it is at most
+    /// [`crate::MAX_ELEMENTS`]; else an [`CoreError::InvalidValue`] on `k` naming the size.
+    pub fn sample_len<T: ObsScalar>(&self, n: usize) -> CoreResult<usize> {
+        checked_size("k", "k * N * D (samples of the batch)", &[self.k, n, self.dim()], std::mem::size_of::<T>())
+    }
+
     /// `[N, K, D]` neighbours of the `[N, D]` observations; row `i` draws from stream `i`.
     pub fn sample<T: ObsScalar>(&mut self, obs: ArrayView2<T>) -> CoreResult<Array3<T>> {
         let (n, d, k) = (obs.nrows(), self.dim(), self.k);
-        let mut out = vec![T::ZERO; n * k * d];
+        let mut out = vec![T::ZERO; self.sample_len::<T>(n)?];
         self.sample_into(obs, &mut out)?;
         Array3::from_shape_vec((n, k, d), out).map_err(|e| CoreError::invalid("obs", e.to_string()))
     }
@@ -432,8 +451,9 @@ impl NeighbourhoodSampler {
     pub fn sample_into<T: ObsScalar>(&mut self, obs: ArrayView2<T>, out: &mut [T]) -> CoreResult<()> {
         self.check_obs(&obs)?;
         let (n, d, k) = (obs.nrows(), self.dim(), self.k);
-        if out.len() != n * k * d {
-            return Err(CoreError::shape("out", format!("{} values ([{n}, {k}, {d}])", n * k * d), format!("{}", out.len())));
+        let len = self.sample_len::<T>(n)?;
+        if out.len() != len {
+            return Err(CoreError::shape("out", format!("{len} values ([{n}, {k}, {d}])"), format!("{}", out.len())));
         }
         self.ensure_streams(n);
         let obs = obs.as_standard_layout();
@@ -492,6 +512,11 @@ struct RowJob<'a, T> {
     eps_t: Vec<T>,
     /// Whether the bounds span the whole range of the type (uint8 images in [0, 255]).
     unbounded: bool,
+    /// The bounds rounded inward to values of the type (as f64), for the generic path: a sample
+    /// clamped to them and rounded stays inside the bounds (a bound between two values of the
+    /// type would otherwise round out of them).
+    low_t: Vec<f64>,
+    high_t: Vec<f64>,
 }
 
 impl<'a, T: ObsScalar> RowJob<'a, T> {
@@ -511,6 +536,8 @@ impl<'a, T: ObsScalar> RowJob<'a, T> {
             (Vec::new(), Vec::new())
         };
         let unbounded = T::INTEGER && sampler.full_u8_range;
+        let low_t = sampler.low.iter().map(|l| T::ceil_from(l.max(-T::MAX)).to_f64()).collect();
+        let high_t = sampler.high.iter().map(|h| T::floor_from(h.min(T::MAX)).to_f64()).collect();
         RowJob {
             ball: &sampler.ball,
             mode: sampler.mode,
@@ -522,6 +549,8 @@ impl<'a, T: ObsScalar> RowJob<'a, T> {
             radius,
             eps_t,
             unbounded,
+            low_t,
+            high_t,
         }
     }
 
@@ -569,7 +598,8 @@ impl<'a, T: ObsScalar> RowJob<'a, T> {
                 self.ball.draw_offset(rng, self.mode, T::UNIT, T::INTEGER, &mut offset);
                 for j in 0..self.d {
                     let c = centre[j].to_f64();
-                    let v = (c + offset[j]).clamp(self.low[j], self.high[j]);
+                    // The observation lies in the bounds, so low_t <= c <= high_t (no empty clamp).
+                    let v = crate::ball::add_inward(c, offset[j]).clamp(self.low_t[j], self.high_t[j]);
                     sample[j] = T::toward(v, c);
                 }
             }
@@ -698,6 +728,42 @@ mod tests {
         assert!(matches!(s.sample(nan.view()), Err(CoreError::InvalidValue { arg: "obs", .. })));
         let out = Array2::from_elem((1, 2), 2.0);
         assert!(matches!(s.sample(out.view()), Err(CoreError::OutOfBounds { feature: 0, .. })));
+        // Infinite observations are refused even in an unbounded space.
+        let mut open = sampler(Norm::Linf, vec![0.1], Mode::Uniform, 2, f64::NEG_INFINITY, f64::INFINITY, 3);
+        let inf = Array2::from_shape_vec((1, 2), vec![0.0, f64::INFINITY]).unwrap_or_else(|e| unreachable!("{e}"));
+        assert!(matches!(open.sample(inf.view()), Err(CoreError::InvalidValue { arg: "obs", .. })));
+        let inf32 = inf.mapv(|v| v as f32);
+        assert!(matches!(open.sample(inf32.view()), Err(CoreError::InvalidValue { arg: "obs", .. })));
+    }
+
+    /// Sizes sized by the caller are checked before allocating: a huge `k` fails on `k` at
+    /// construction (k * D) or at sampling (k * N * D), never with an allocation failure.
+    #[test]
+    fn refuses_sizes_past_the_limit() {
+        let ball = Ball::new(Norm::Linf, vec![0.1]).unwrap_or_else(|e| unreachable!("{e}"));
+        for k in [1usize << 62, usize::MAX, 1_000_000_000] {
+            let r = NeighbourhoodSampler::new(ball.clone(), k, Mode::Uniform, false, vec![0.0; 11], vec![1.0; 11], 0);
+            assert!(matches!(r, Err(CoreError::InvalidValue { arg: "k", .. })), "k = {k}");
+        }
+        let mut s = NeighbourhoodSampler::new(ball, 1 << 30, Mode::Uniform, false, vec![0.0], vec![1.0], 0)
+            .unwrap_or_else(|e| unreachable!("{e}"));
+        let obs = Array2::<f64>::zeros((4, 1));
+        let err = s.sample(obs.view()).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(err.contains("`k`") && err.contains("4.29e9"), "{err}");
+    }
+
+    /// Any memory layout gives the samples of its standard-layout copy.
+    #[test]
+    fn layouts_do_not_change_the_samples() {
+        let obs = Array2::from_shape_fn((3, 4), |(i, j)| (i as f64 * 0.3 - j as f64 * 0.2).clamp(-0.9, 0.9));
+        let base = sampler(Norm::Linf, vec![0.1], Mode::Uniform, 4, -1.0, 1.0, 5);
+        let want = base.clone().sample(obs.view()).unwrap_or_else(|e| unreachable!("{e}"));
+        let fortran = obs.t().as_standard_layout().into_owned();
+        let got = base.clone().sample(fortran.t()).unwrap_or_else(|e| unreachable!("{e}"));
+        assert_eq!(got, want);
+        let flipped = obs.slice(ndarray::s![..;-1, ..;-1]).to_owned();
+        let got = base.clone().sample(flipped.slice(ndarray::s![..;-1, ..;-1])).unwrap_or_else(|e| unreachable!("{e}"));
+        assert_eq!(got, want);
     }
 
     /// Uniform L∞ marginals: a chi-square goodness-of-fit test on 20 bins of

@@ -1,13 +1,17 @@
 //! The per-step CCER regret reduction of section 4.1:
 //! `regret = R(z, a) − min_{s ∈ N(z)} R(s, a)`.
 
-use crate::error::{CoreError, CoreResult};
+use crate::error::{checked_size, CoreError, CoreResult};
 use crate::neighbourhood::{NeighbourhoodSampler, ObsScalar};
 use crate::oracles::RewardModel;
-use ndarray::{Array1, Array2, ArrayView1, ArrayView2, Axis};
+use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
 
-/// From the reward at the observed state `[N]` and the neighbours' rewards
-/// `[N, K]`, the per-step regret `[N]` and the neighbours' minimum `[N]`.
+/// From the reward at the observed state `[N]` and the neighbours' rewards `[N, K]`, the
+/// per-step regret `[N]` and the minimum `[N]` over the neighbours and `z` itself.
+///
+/// `z ∈ N(z)`, so `R(z, a)` joins the minimum: `regret = R(z, a) − min(R(z, a), min_k R(s_k, a))`,
+/// never negative. This is the one place the rule is written; every route (the fused step, the
+/// Python oracles) reduces through here.
 pub fn ccer_regret(reward: ArrayView1<f64>, neighbour_rewards: ArrayView2<f64>) -> CoreResult<(Array1<f64>, Array1<f64>)> {
     if neighbour_rewards.nrows() != reward.len() || neighbour_rewards.ncols() == 0 {
         return Err(CoreError::shape(
@@ -16,14 +20,20 @@ pub fn ccer_regret(reward: ArrayView1<f64>, neighbour_rewards: ArrayView2<f64>) 
             format!("{:?}", neighbour_rewards.shape()),
         ));
     }
-    if let Some(i) = neighbour_rewards.iter().position(|r| r.is_nan()) {
+    if let Some(i) = reward.iter().position(|r| r.is_nan()) {
+        return Err(CoreError::invalid("reward", format!("entry {i} is NaN: pass the finite reward R(z, a) of each observation")));
+    }
+    if let Some(((i, k), _)) = neighbour_rewards.indexed_iter().find(|(_, r)| r.is_nan()) {
         return Err(CoreError::invalid(
             "neighbour_rewards",
-            format!("entry {i} is NaN: the reward oracle must return finite rewards"),
+            format!("row {i}, neighbour {k} is NaN: the reward oracle must return finite rewards"),
         ));
     }
-    let min = neighbour_rewards.map_axis(ndarray::Axis(1), |row| row.iter().copied().fold(f64::INFINITY, f64::min));
-    let regret = &reward - &min;
+    let min = ndarray::Zip::from(&reward)
+        .and(neighbour_rewards.rows())
+        .map_collect(|&z, row| row.iter().copied().fold(z, f64::min));
+    // `z == min` gives 0 even for infinite rewards (where `z − min` would be NaN).
+    let regret = ndarray::Zip::from(&reward).and(&min).map_collect(|&z, &m| if z == m { 0.0 } else { z - m });
     Ok((regret, min))
 }
 
@@ -53,25 +63,29 @@ pub fn ccer_step<T: ObsScalar, M: RewardModel + ?Sized>(
     if actions.nrows() != n {
         return Err(CoreError::shape("actions", format!("[{n}, A] (one action per observation)"), format!("{:?}", actions.shape())));
     }
+    if let Some(r) = env_reward {
+        if r.len() != n {
+            return Err(CoreError::shape("env_reward", format!("[{n}]"), format!("[{}]", r.len())));
+        }
+    }
+    // The neighbours are scored as float64 rows with one action row each: size both first.
+    checked_size("k", "k * N * D (scored neighbours)", &[k, n, sampler.dim()], 8)?;
+    checked_size("k", "k * N * A (repeated actions)", &[k, n, actions.ncols()], 8)?;
     let samples = sampler.sample(obs)?;
     let d = sampler.dim();
     let flat = Array2::from_shape_vec((n * k, d), samples.iter().map(|v| v.to_f64()).collect())
-        .map_err(|e| CoreError::invalid("obs", e.to_string()))?;
+        .map_err(|e| CoreError::internal(format!("reshaping the samples: {e}")))?;
     let mut repeated = Array2::zeros((n * k, actions.ncols()));
     for (i, mut row) in repeated.outer_iter_mut().enumerate() {
         row.assign(&actions.row(i / k));
     }
     let scores = model.rewards_batch(flat.view(), repeated.view())?;
     let observed = match env_reward {
-        Some(r) if r.len() == n => r.to_owned(),
-        Some(r) => return Err(CoreError::shape("env_reward", format!("[{n}]"), format!("[{}]", r.len()))),
+        Some(r) => r.to_owned(),
         None => model.rewards_batch(obs.mapv(|v| v.to_f64()).view(), actions)?,
     };
-    let scores = scores.into_shape_with_order((n, k)).map_err(|e| CoreError::invalid("obs", e.to_string()))?;
-    let mut with_centre = Array2::zeros((n, k + 1));
-    with_centre.slice_mut(ndarray::s![.., ..k]).assign(&scores);
-    with_centre.index_axis_mut(Axis(1), k).assign(&observed);
-    let (regret, neighbour_min) = ccer_regret(observed.view(), with_centre.view())?;
+    let scores = scores.into_shape_with_order((n, k)).map_err(|e| CoreError::internal(format!("reshaping the scores: {e}")))?;
+    let (regret, neighbour_min) = ccer_regret(observed.view(), scores.view())?;
     Ok(CcerStep { regret, neighbour_min, observed })
 }
 
@@ -119,7 +133,19 @@ mod tests {
             .unwrap_or_else(|e| unreachable!("{e}"));
         assert_eq!(min, array![0.2, 0.5]);
         assert!((regret[0] - 0.8).abs() < 1e-12 && regret[1].abs() < 1e-12);
-        assert!(ccer_regret(array![1.0].view(), array![[f64::NAN]].view()).is_err());
-        assert!(ccer_regret(array![1.0, 2.0].view(), array![[1.0]].view()).is_err());
+        assert!(matches!(ccer_regret(array![1.0].view(), array![[f64::NAN]].view()), Err(CoreError::InvalidValue { arg: "neighbour_rewards", .. })));
+        assert!(matches!(ccer_regret(array![f64::NAN].view(), array![[1.0]].view()), Err(CoreError::InvalidValue { arg: "reward", .. })));
+        assert!(matches!(ccer_regret(array![1.0, 2.0].view(), array![[1.0]].view()), Err(CoreError::Shape { .. })));
+        assert!(ccer_regret(array![1.0].view(), ndarray::Array2::<f64>::zeros((1, 0)).view()).is_err());
+    }
+
+    /// `z` counts in the minimum: neighbours all better than `z` give regret 0, minimum `R(z)`.
+    #[test]
+    fn the_observed_state_joins_the_minimum() {
+        let (regret, min) = ccer_regret(array![0.0, -1.0].view(), array![[1.0, 2.0], [-3.0, 5.0]].view())
+            .unwrap_or_else(|e| unreachable!("{e}"));
+        assert_eq!(min, array![0.0, -3.0]);
+        assert_eq!(regret, array![0.0, 2.0]);
+        assert!(regret.iter().all(|r| *r >= 0.0));
     }
 }

@@ -44,7 +44,9 @@ fn check_lengths(steps: &[u64], episodes: &[u64]) -> CoreResult<()> {
 /// Whether step `step` (0-based) of episode `episode` is attacked under `Every(t_adv)`.
 pub fn every_attacked(step: u64, episode: u64, t_adv: u64, offset: u64) -> CoreResult<bool> {
     check_t_adv(t_adv)?;
-    Ok(step % t_adv == (episode % t_adv + offset % t_adv) % t_adv)
+    // In u128: the sum of two remainders of a t_adv near u64::MAX passes u64.
+    let shifted = ((episode % t_adv) as u128 + (offset % t_adv) as u128) % t_adv as u128;
+    Ok((step % t_adv) as u128 == shifted)
 }
 
 /// [`every_attacked`] for a batch of `(step, episode)` pairs.
@@ -192,6 +194,9 @@ mod tests {
     fn every_rejects_bad_input() {
         assert!(matches!(every_attacked(0, 0, 0, 0), Err(CoreError::InvalidValue { arg: "t_adv", .. })));
         assert!(matches!(every_mask(&[0, 1], &[0], 2, 0), Err(CoreError::Shape { arg: "episodes", .. })));
+        // Remainders near u64::MAX do not overflow.
+        assert_eq!(every_attacked(u64::MAX - 1, u64::MAX - 1, u64::MAX, u64::MAX - 1).ok(), Some(false));
+        assert_eq!(every_attacked(u64::MAX - 3, u64::MAX - 2, u64::MAX, u64::MAX - 1).ok(), Some(true));
     }
 
     #[test]

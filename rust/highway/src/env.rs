@@ -125,11 +125,15 @@ pub fn num(cfg: &Dict, key: &str) -> Result<f64> {
         .ok_or_else(|| HighwayError::config(key, format!("{key} must be a number")))
 }
 
-/// A config int at `key`, at least `min`.
+/// The largest config count (lanes, vehicles, frequencies) the twin takes: far past any
+/// highway-env scenario, and small enough that the memory and time it sizes stay bounded.
+pub const MAX_CONFIG_INT: i64 = 1 << 16;
+
+/// A config int at `key`, in `[min, MAX_CONFIG_INT]`.
 pub fn int(cfg: &Dict, key: &str, min: i64) -> Result<i64> {
     match cfg.get(key) {
-        Some(Value::Int(i)) if *i >= min => Ok(*i),
-        _ => Err(HighwayError::config(key, format!("{key} must be an int >= {min}"))),
+        Some(Value::Int(i)) if *i >= min && *i <= MAX_CONFIG_INT => Ok(*i),
+        _ => Err(HighwayError::config(key, format!("{key} must be an int in [{min}, {MAX_CONFIG_INT}]"))),
     }
 }
 

@@ -164,8 +164,13 @@ impl ObsConfig {
         };
         let vehicles_count = match d.get("vehicles_count") {
             None => 5,
-            Some(Value::Int(n)) if *n >= 1 => *n as usize,
-            Some(_) => return Err(HighwayError::config("observation.vehicles_count", "observation.vehicles_count must be an int >= 1")),
+            Some(Value::Int(n)) if *n >= 1 && *n <= crate::env::MAX_CONFIG_INT => *n as usize,
+            Some(_) => {
+                return Err(HighwayError::config(
+                    "observation.vehicles_count",
+                    format!("observation.vehicles_count must be an int in [1, {}]", crate::env::MAX_CONFIG_INT),
+                ))
+            }
         };
         let features_range = match d.get("features_range") {
             None | Some(Value::None) => None,

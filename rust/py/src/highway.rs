@@ -9,28 +9,28 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use rad_highway::env::{Env, Info, StepOut};
 use rad_highway::{Dict, HighwayError, Value};
-use crate::error::{error_instance, guarded_by};
+use crate::args::PyIndex;
 use std::sync::{Mutex, MutexGuard};
 
 type HResult<T> = Result<T, HighwayError>;
 
-fn to_py_err(e: HighwayError) -> PyErr {
-    let msg = e.to_string();
-    let (class, arg) = match e {
-        HighwayError::UnsupportedConfig { key, .. } => ("UnsupportedConfigError", key),
-        HighwayError::InvalidArgument { arg, .. } => ("InvalidArgumentError", arg),
-    };
-    error_instance(class, (msg.clone(), Some(arg)), msg)
-}
-
-/// Runs `f`, mapping its error onto `rad_wrappers.error` and a panic onto `InternalError`.
+/// Runs `f` inside the extension's one guard: its error onto `rad_wrappers.error`, a panic onto
+/// `InternalError`.
 fn guarded<T>(f: impl FnOnce() -> HResult<T>) -> PyResult<T> {
-    guarded_by("the Rust highway twin", to_py_err, f)
+    crate::error::guard(f)
 }
 
+/// Locks `m`; a lock poisoned by an earlier panic is an internal error, not a bad argument.
 fn lock<T>(m: &Mutex<T>) -> HResult<MutexGuard<'_, T>> {
-    m.lock()
-        .map_err(|_| HighwayError::invalid("self", "the sim's lock is poisoned by an earlier internal error; make a new one"))
+    m.lock().map_err(|_| HighwayError::internal("the sim's lock is poisoned by an earlier internal error; make a new sim"))
+}
+
+/// The most members a vector sim takes: each is a whole env, stepped in one call.
+const MAX_MEMBERS: usize = 1 << 16;
+
+/// `v` as an `usize`, or an `InvalidArgument` on `arg`.
+fn index_arg(v: &PyIndex, arg: &'static str) -> HResult<usize> {
+    v.get::<usize>(arg).map_err(|e| HighwayError::invalid(arg, e.to_string()))
 }
 
 fn type_name(obj: &Bound<'_, PyAny>) -> String {
@@ -215,8 +215,8 @@ pub struct HighwaySnapshot {
 impl HighwaySnapshot {
     /// The env id of the snapshotted sim.
     #[getter]
-    fn env_id(&self) -> String {
-        self.env.env_id().to_string()
+    fn env_id(&self) -> PyResult<String> {
+        crate::error::guard_py(|| Ok(self.env.env_id().to_string()))
     }
 }
 
@@ -226,27 +226,31 @@ impl HighwaySim {
     #[new]
     #[pyo3(signature = (env_id, config=None))]
     fn new(env_id: &str, config: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        let sim = guarded(|| {
-            let cfg = match config {
-                Some(c) if !c.is_none() => Some(to_dict(c, "config")?),
-                _ => None,
-            };
-            Sim::new(env_id, cfg.as_ref())
-        })?;
-        Ok(Self { inner: Mutex::new(sim) })
+        crate::error::guard_py(|| {
+            let sim = guarded(|| {
+                let cfg = match config {
+                    Some(c) if !c.is_none() => Some(to_dict(c, "config")?),
+                    _ => None,
+                };
+                Sim::new(env_id, cfg.as_ref())
+            })?;
+            Ok(Self { inner: Mutex::new(sim) })
+        })
     }
 
     /// highway-env's `<EnvClass>.default_config()` for `env_id`.
     #[staticmethod]
     fn default_config<'py>(py: Python<'py>, env_id: &str) -> PyResult<Bound<'py, PyDict>> {
-        let d = guarded(|| Env::default_config(env_id))?;
-        from_dict(py, &d)
+        crate::error::guard_py(|| {
+            let d = guarded(|| Env::default_config(env_id))?;
+            from_dict(py, &d)
+        })
     }
 
     /// The env ids the twin implements.
     #[staticmethod]
-    fn env_ids() -> Vec<String> {
-        Env::env_ids().iter().map(|s| s.to_string()).collect()
+    fn env_ids() -> PyResult<Vec<String>> {
+        crate::error::guard_py(|| Ok(Env::env_ids().iter().map(|s| s.to_string()).collect()))
     }
 
     #[getter]
@@ -256,8 +260,10 @@ impl HighwaySim {
 
     #[getter]
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = guarded(|| Ok(lock(&self.inner)?.env.config().clone()))?;
-        from_dict(py, &d)
+        crate::error::guard_py(|| {
+            let d = guarded(|| Ok(lock(&self.inner)?.env.config().clone()))?;
+            from_dict(py, &d)
+        })
     }
 
     #[getter]
@@ -278,14 +284,16 @@ impl HighwaySim {
     /// `reset(seed)` -> `(obs, info)`.
     #[pyo3(signature = (seed=None))]
     fn reset<'py>(&self, py: Python<'py>, seed: Option<&Bound<'py, PyAny>>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
-        let words = guarded(|| opt_seed(seed))?;
-        let (obs, info, shape) = guarded(|| {
-            let mut g = lock(&self.inner)?;
-            let s = &mut *g;
-            let info = s.env.reset(words.as_deref(), &mut s.obs);
-            Ok((s.obs.clone(), info, s.env.obs_shape()))
-        })?;
-        Ok((obs_array(py, &obs, shape)?, info_dict(py, &info)?))
+        crate::error::guard_py(|| {
+            let words = guarded(|| opt_seed(seed))?;
+            let (obs, info, shape) = guarded(|| {
+                let mut g = lock(&self.inner)?;
+                let s = &mut *g;
+                let info = s.env.reset(words.as_deref(), &mut s.obs);
+                Ok((s.obs.clone(), info, s.env.obs_shape()))
+            })?;
+            Ok((obs_array(py, &obs, shape)?, info_dict(py, &info)?))
+        })
     }
 
     /// `step(action)` -> `(obs, reward, terminated, truncated, info)`.
@@ -295,42 +303,50 @@ impl HighwaySim {
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyAny>, f64, bool, bool, Bound<'py, PyDict>)> {
-        let a = guarded(|| action_index(action))?;
-        let (out, obs_a) = {
-            let mut g = guarded(|| lock(&self.inner))?;
-            let s = &mut *g;
-            let out: StepOut = guarded(|| s.env.step(a, &mut s.obs))?;
-            (out, obs_array(py, &s.obs, s.env.obs_shape())?)
-        };
-        Ok((obs_a, out.reward, out.terminated, out.truncated, info_dict(py, &out.info)?))
+        crate::error::guard_py(|| {
+            let a = guarded(|| action_index(action))?;
+            let (out, obs_a) = {
+                let mut g = guarded(|| lock(&self.inner))?;
+                let s = &mut *g;
+                let out: StepOut = guarded(|| s.env.step(a, &mut s.obs))?;
+                (out, obs_array(py, &s.obs, s.env.obs_shape())?)
+            };
+            Ok((obs_a, out.reward, out.terminated, out.truncated, info_dict(py, &out.info)?))
+        })
     }
 
     /// The current observation (`observation_type.observe()`).
     fn observe<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let mut g = guarded(|| lock(&self.inner))?;
-        let s = &mut *g;
-        guarded(|| {
-            s.env.observe(&mut s.obs);
-            Ok(())
-        })?;
-        obs_array(py, &s.obs, s.env.obs_shape())
+        crate::error::guard_py(|| {
+            let mut g = guarded(|| lock(&self.inner))?;
+            let s = &mut *g;
+            guarded(|| {
+                s.env.observe(&mut s.obs);
+                Ok(())
+            })?;
+            obs_array(py, &s.obs, s.env.obs_shape())
+        })
     }
 
     /// The state dict (see `rad_wrappers.highway.state`).
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = guarded(|| Ok(rad_highway::state::export(&lock(&self.inner)?.env)))?;
-        from_dict(py, &d)
+        crate::error::guard_py(|| {
+            let d = guarded(|| Ok(rad_highway::state::export(&lock(&self.inner)?.env)))?;
+            from_dict(py, &d)
+        })
     }
 
     /// Loads a state dict.
     fn set_state(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        guarded(|| {
-            let d = to_dict(state, "state")?;
-            let mut g = lock(&self.inner)?;
-            rad_highway::state::import(&mut g.env, &d)?;
-            let len = g.env.obs_len();
-            g.obs.resize(len, 0.0);
-            Ok(())
+        crate::error::guard_py(|| {
+            guarded(|| {
+                let d = to_dict(state, "state")?;
+                let mut g = lock(&self.inner)?;
+                rad_highway::state::import(&mut g.env, &d)?;
+                let len = g.env.obs_len();
+                g.obs.resize(len, 0.0);
+                Ok(())
+            })
         })
     }
 
@@ -341,18 +357,20 @@ impl HighwaySim {
 
     /// Restores a snapshot taken from a sim of the same env id.
     fn restore(&self, snapshot: &HighwaySnapshot) -> PyResult<()> {
-        guarded(|| {
-            let mut g = lock(&self.inner)?;
-            if snapshot.env.env_id() != g.env.env_id() {
-                return Err(HighwayError::invalid(
-                    "snapshot",
-                    format!("snapshot of {:?} cannot restore a {:?} sim", snapshot.env.env_id(), g.env.env_id()),
-                ));
-            }
-            g.env = snapshot.env.clone();
-            let len = g.env.obs_len();
-            g.obs.resize(len, 0.0);
-            Ok(())
+        crate::error::guard_py(|| {
+            guarded(|| {
+                let mut g = lock(&self.inner)?;
+                if snapshot.env.env_id() != g.env.env_id() {
+                    return Err(HighwayError::invalid(
+                        "snapshot",
+                        format!("snapshot of {:?} cannot restore a {:?} sim", snapshot.env.env_id(), g.env.env_id()),
+                    ));
+                }
+                g.env = snapshot.env.clone();
+                let len = g.env.obs_len();
+                g.obs.resize(len, 0.0);
+                Ok(())
+            })
         })
     }
 
@@ -429,7 +447,7 @@ fn run_members(
             .collect();
         handles
             .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err(HighwayError::invalid("actions", "a member's thread panicked"))))
+            .map(|h| h.join().unwrap_or_else(|_| Err(HighwayError::internal("a member's thread panicked"))))
             .collect()
     });
     let mut out = Vec::with_capacity(n);
@@ -479,80 +497,88 @@ impl HighwayVecSim {
 impl HighwayVecSim {
     /// See `_core.pyi`.
     #[new]
-    #[pyo3(signature = (env_id, config, num_envs, threads=1))]
-    fn new(env_id: &str, config: Option<&Bound<'_, PyAny>>, num_envs: usize, threads: usize) -> PyResult<Self> {
-        guarded(|| {
-            if num_envs == 0 {
-                return Err(HighwayError::invalid("num_envs", "num_envs must be >= 1"));
-            }
-            if threads == 0 {
-                return Err(HighwayError::invalid("threads", "threads must be >= 1"));
-            }
-            let cfg = match config {
-                Some(c) if !c.is_none() => Some(to_dict(c, "config")?),
-                _ => None,
-            };
-            let first = Sim::new(env_id, cfg.as_ref())?;
-            let shape = first.env.obs_shape();
-            let n_actions = first.env.n_actions();
-            let len = first.env.obs_len();
-            let envs = vec![first.env; num_envs];
-            let inner = Vec_ { envs, done: vec![false; num_envs], obs: vec![0.0; num_envs * len], threads };
-            Ok(Self { inner: Mutex::new(inner), env_id: env_id.to_string(), shape, n_actions, num_envs, threads })
+    #[pyo3(signature = (env_id, config, num_envs, threads=PyIndex::of(1)), text_signature = "(env_id, config, num_envs, threads=1)")]
+    fn new(env_id: &str, config: Option<&Bound<'_, PyAny>>, num_envs: PyIndex, threads: PyIndex) -> PyResult<Self> {
+        crate::error::guard_py(|| {
+            guarded(|| {
+                let (num_envs, threads) = (index_arg(&num_envs, "num_envs")?, index_arg(&threads, "threads")?);
+                if num_envs == 0 {
+                    return Err(HighwayError::invalid("num_envs", "num_envs must be >= 1"));
+                }
+                if num_envs > MAX_MEMBERS {
+                    return Err(HighwayError::invalid("num_envs", format!("num_envs is {num_envs}: pass at most {MAX_MEMBERS} members")));
+                }
+                if threads == 0 {
+                    return Err(HighwayError::invalid("threads", "threads must be >= 1"));
+                }
+                let cfg = match config {
+                    Some(c) if !c.is_none() => Some(to_dict(c, "config")?),
+                    _ => None,
+                };
+                let first = Sim::new(env_id, cfg.as_ref())?;
+                let shape = first.env.obs_shape();
+                let n_actions = first.env.n_actions();
+                let len = first.env.obs_len();
+                let envs = vec![first.env; num_envs];
+                let inner = Vec_ { envs, done: vec![false; num_envs], obs: vec![0.0; num_envs * len], threads };
+                Ok(Self { inner: Mutex::new(inner), env_id: env_id.to_string(), shape, n_actions, num_envs, threads })
+            })
         })
     }
 
     #[getter]
-    fn num_envs(&self) -> usize {
-        self.num_envs
+    fn num_envs(&self) -> PyResult<usize> {
+        crate::error::guard_py(|| Ok(self.num_envs))
     }
     #[getter]
-    fn threads(&self) -> usize {
-        self.threads
+    fn threads(&self) -> PyResult<usize> {
+        crate::error::guard_py(|| Ok(self.threads))
     }
     #[getter]
-    fn env_id(&self) -> String {
-        self.env_id.clone()
+    fn env_id(&self) -> PyResult<String> {
+        crate::error::guard_py(|| Ok(self.env_id.clone()))
     }
     #[getter]
-    fn observation_shape(&self) -> (usize, usize) {
-        self.shape
+    fn observation_shape(&self) -> PyResult<(usize, usize)> {
+        crate::error::guard_py(|| Ok(self.shape))
     }
     #[getter]
-    fn n_actions(&self) -> usize {
-        self.n_actions
+    fn n_actions(&self) -> PyResult<usize> {
+        crate::error::guard_py(|| Ok(self.n_actions))
     }
 
     /// `reset(seeds)` -> `(obs[N, ...], infos)`.
     fn reset<'py>(&self, py: Python<'py>, seeds: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
-        let words: Vec<Option<Vec<u32>>> = guarded(|| {
-            let list: Vec<Bound<'py, PyAny>> = seeds
-                .try_iter()
-                .and_then(|it| it.collect::<PyResult<Vec<_>>>())
-                .map_err(|_| HighwayError::invalid("seeds", "seeds must be a list of num_envs ints or None"))?;
-            if list.len() != self.num_envs {
-                return Err(HighwayError::invalid(
-                    "seeds",
-                    format!("seeds must have num_envs = {} entries, got {}", self.num_envs, list.len()),
-                ));
-            }
-            list.iter().map(|s| opt_seed(Some(s))).collect()
-        })?;
-        let len = self.shape.0 * self.shape.1;
-        let (slots, obs) = py.detach(|| {
-            guarded(|| {
-                let mut g = lock(&self.inner)?;
-                let s = &mut *g;
-                let work = |i: usize, e: &mut Env, d: &mut bool, o: &mut [f32]| -> HResult<Slot> {
-                    *d = false;
-                    let info = e.reset(words[i].as_deref(), o);
-                    Ok(Slot { reward: 0.0, terminated: false, truncated: false, info })
-                };
-                let slots = run_members(&mut s.envs, &mut s.done, &mut s.obs, len, s.threads, &work)?;
-                Ok((slots, s.obs.clone()))
-            })
-        })?;
-        Ok((self.batch_obs(py, &obs)?, batch_infos(py, &slots)?))
+        crate::error::guard_py(|| {
+            let words: Vec<Option<Vec<u32>>> = guarded(|| {
+                let list: Vec<Bound<'py, PyAny>> = seeds
+                    .try_iter()
+                    .and_then(|it| it.collect::<PyResult<Vec<_>>>())
+                    .map_err(|_| HighwayError::invalid("seeds", "seeds must be a list of num_envs ints or None"))?;
+                if list.len() != self.num_envs {
+                    return Err(HighwayError::invalid(
+                        "seeds",
+                        format!("seeds must have num_envs = {} entries, got {}", self.num_envs, list.len()),
+                    ));
+                }
+                list.iter().map(|s| opt_seed(Some(s))).collect()
+            })?;
+            let len = self.shape.0 * self.shape.1;
+            let (slots, obs) = py.detach(|| {
+                guarded(|| {
+                    let mut g = lock(&self.inner)?;
+                    let s = &mut *g;
+                    let work = |i: usize, e: &mut Env, d: &mut bool, o: &mut [f32]| -> HResult<Slot> {
+                        *d = false;
+                        let info = e.reset(words[i].as_deref(), o);
+                        Ok(Slot { reward: 0.0, terminated: false, truncated: false, info })
+                    };
+                    let slots = run_members(&mut s.envs, &mut s.done, &mut s.obs, len, s.threads, &work)?;
+                    Ok((slots, s.obs.clone()))
+                })
+            })?;
+            Ok((self.batch_obs(py, &obs)?, batch_infos(py, &slots)?))
+        })
     }
 
     /// `step(actions)` -> `(obs[N, ...], rewards[N], terminated[N], truncated[N], infos)`, with
@@ -563,74 +589,82 @@ impl HighwayVecSim {
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyDict>)> {
-        let acts: Vec<i64> = guarded(|| {
-            let np = py.import("numpy").map_err(|e| HighwayError::invalid("actions", e.to_string()))?;
-            let arr = np
-                .call_method1("asarray", (actions,))
-                .and_then(|a| a.call_method1("reshape", (-1,)))
-                .and_then(|a| a.call_method1("astype", ("int64",)))
-                .and_then(|a| a.call_method0("tolist"))
-                .and_then(|l| l.extract::<Vec<i64>>())
-                .map_err(|_| HighwayError::invalid("actions", "actions must be an int array of shape (num_envs,)"))?;
-            if arr.len() != self.num_envs {
-                return Err(HighwayError::invalid(
-                    "actions",
-                    format!("actions must have num_envs = {} entries, got {}", self.num_envs, arr.len()),
-                ));
-            }
-            Ok(arr)
-        })?;
-        let len = self.shape.0 * self.shape.1;
-        let (slots, obs) = py.detach(|| {
-            guarded(|| {
-                let mut g = lock(&self.inner)?;
-                let s = &mut *g;
-                let work = |i: usize, e: &mut Env, d: &mut bool, o: &mut [f32]| -> HResult<Slot> {
-                    if *d {
-                        *d = false;
-                        let info = e.reset(None, o);
-                        return Ok(Slot { reward: 0.0, terminated: false, truncated: false, info });
-                    }
-                    let out = e.step(acts[i], o)?;
-                    *d = out.terminated || out.truncated;
-                    Ok(Slot { reward: out.reward, terminated: out.terminated, truncated: out.truncated, info: out.info })
-                };
-                let slots = run_members(&mut s.envs, &mut s.done, &mut s.obs, len, s.threads, &work)?;
-                Ok((slots, s.obs.clone()))
-            })
-        })?;
-        let rewards = PyArray1::from_vec(py, slots.iter().map(|s| s.reward).collect::<Vec<f64>>()).into_any();
-        let term = PyArray1::from_vec(py, slots.iter().map(|s| s.terminated).collect::<Vec<bool>>()).into_any();
-        let trunc = PyArray1::from_vec(py, slots.iter().map(|s| s.truncated).collect::<Vec<bool>>()).into_any();
-        Ok((self.batch_obs(py, &obs)?, rewards, term, trunc, batch_infos(py, &slots)?))
+        crate::error::guard_py(|| {
+            let acts: Vec<i64> = guarded(|| {
+                let np = py.import("numpy").map_err(|e| HighwayError::invalid("actions", e.to_string()))?;
+                let arr = np
+                    .call_method1("asarray", (actions,))
+                    .and_then(|a| a.call_method1("reshape", (-1,)))
+                    .and_then(|a| a.call_method1("astype", ("int64",)))
+                    .and_then(|a| a.call_method0("tolist"))
+                    .and_then(|l| l.extract::<Vec<i64>>())
+                    .map_err(|_| HighwayError::invalid("actions", "actions must be an int array of shape (num_envs,)"))?;
+                if arr.len() != self.num_envs {
+                    return Err(HighwayError::invalid(
+                        "actions",
+                        format!("actions must have num_envs = {} entries, got {}", self.num_envs, arr.len()),
+                    ));
+                }
+                Ok(arr)
+            })?;
+            let len = self.shape.0 * self.shape.1;
+            let (slots, obs) = py.detach(|| {
+                guarded(|| {
+                    let mut g = lock(&self.inner)?;
+                    let s = &mut *g;
+                    let work = |i: usize, e: &mut Env, d: &mut bool, o: &mut [f32]| -> HResult<Slot> {
+                        if *d {
+                            *d = false;
+                            let info = e.reset(None, o);
+                            return Ok(Slot { reward: 0.0, terminated: false, truncated: false, info });
+                        }
+                        let out = e.step(acts[i], o)?;
+                        *d = out.terminated || out.truncated;
+                        Ok(Slot { reward: out.reward, terminated: out.terminated, truncated: out.truncated, info: out.info })
+                    };
+                    let slots = run_members(&mut s.envs, &mut s.done, &mut s.obs, len, s.threads, &work)?;
+                    Ok((slots, s.obs.clone()))
+                })
+            })?;
+            let rewards = PyArray1::from_vec(py, slots.iter().map(|s| s.reward).collect::<Vec<f64>>()).into_any();
+            let term = PyArray1::from_vec(py, slots.iter().map(|s| s.terminated).collect::<Vec<bool>>()).into_any();
+            let trunc = PyArray1::from_vec(py, slots.iter().map(|s| s.truncated).collect::<Vec<bool>>()).into_any();
+            Ok((self.batch_obs(py, &obs)?, rewards, term, trunc, batch_infos(py, &slots)?))
+        })
     }
 
     /// The state dict of member `i`.
-    fn get_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
-        let d = guarded(|| {
-            let g = lock(&self.inner)?;
-            let e = g.envs.get(i).ok_or_else(|| HighwayError::invalid("i", format!("member index {i} out of range")))?;
-            Ok(rad_highway::state::export(e))
-        })?;
-        from_dict(py, &d)
+    fn get_state<'py>(&self, py: Python<'py>, i: PyIndex) -> PyResult<Bound<'py, PyDict>> {
+        crate::error::guard_py(|| {
+            let d = guarded(|| {
+                let i = index_arg(&i, "i")?;
+                let g = lock(&self.inner)?;
+                let e = g.envs.get(i).ok_or_else(|| HighwayError::invalid("i", format!("member index {i} out of range")))?;
+                Ok(rad_highway::state::export(e))
+            })?;
+            from_dict(py, &d)
+        })
     }
 
     /// Loads a state dict into member `i` (its episode continues from there).
-    fn set_state(&self, i: usize, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        guarded(|| {
-            let d = to_dict(state, "state")?;
-            let mut g = lock(&self.inner)?;
-            if i >= g.envs.len() {
-                return Err(HighwayError::invalid("i", format!("member index {i} out of range")));
-            }
-            let mut e = g.envs[i].clone();
-            rad_highway::state::import(&mut e, &d)?;
-            if e.obs_len() != self.shape.0 * self.shape.1 {
-                return Err(HighwayError::invalid("state", "the state's config changes the observation shape"));
-            }
-            g.envs[i] = e;
-            g.done[i] = false;
-            Ok(())
+    fn set_state(&self, i: PyIndex, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        crate::error::guard_py(|| {
+            guarded(|| {
+                let i = index_arg(&i, "i")?;
+                let d = to_dict(state, "state")?;
+                let mut g = lock(&self.inner)?;
+                if i >= g.envs.len() {
+                    return Err(HighwayError::invalid("i", format!("member index {i} out of range")));
+                }
+                let mut e = g.envs[i].clone();
+                rad_highway::state::import(&mut e, &d)?;
+                if e.obs_len() != self.shape.0 * self.shape.1 {
+                    return Err(HighwayError::invalid("state", "the state's config changes the observation shape"));
+                }
+                g.envs[i] = e;
+                g.done[i] = false;
+                Ok(())
+            })
         })
     }
 }

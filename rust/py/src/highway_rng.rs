@@ -45,9 +45,15 @@ fn int_in<'py, T: for<'a> FromPyObject<'a, 'py>>(
         .map_err(|_| CoreError::invalid(arg, format!("expected an integer in {what}, got {v}")))
 }
 
-/// A draw count: a non-negative int.
-fn count(obj: &Bound<'_, PyAny>, arg: &'static str) -> Result<usize, CoreError> {
+/// A population size: a non-negative int (it sizes no allocation by itself).
+fn population(obj: &Bound<'_, PyAny>, arg: &'static str) -> Result<usize, CoreError> {
     int_in::<usize>(obj, arg, "[0, 2**64)")
+}
+
+/// A draw count: a non-negative int, at most `rad_core::MAX_ELEMENTS` (it sizes an allocation:
+/// the draws, or the list shuffled).
+fn count(obj: &Bound<'_, PyAny>, arg: &'static str) -> Result<usize, CoreError> {
+    rad_core::checked_size(arg, arg, &[population(obj, arg)?], 8)
 }
 
 /// The little-endian 32-bit words of a non-negative Python int (numpy's `_int_to_uint32_array`).
@@ -141,7 +147,7 @@ impl NumpyGenerator {
     ) -> PyResult<Bound<'py, PyArray1<T>>> {
         let out = py.detach(|| {
             guarded(|| {
-                let mut g = lock(&self.inner, "self", GENERATOR)?;
+                let mut g = lock(&self.inner, GENERATOR)?;
                 Ok((0..n).map(|_| draw(&mut g)).collect::<Vec<T>>())
             })
         })?;
@@ -155,9 +161,11 @@ impl NumpyGenerator {
     #[new]
     #[pyo3(signature = (seed))]
     fn new(seed: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let words = guarded(|| seed_words(seed))?;
-        Ok(NumpyGenerator {
-            inner: Mutex::new(Generator::from_seed_words(&words)),
+        crate::error::guard_py(|| {
+            let words = guarded(|| seed_words(seed))?;
+            Ok(NumpyGenerator {
+                inner: Mutex::new(Generator::from_seed_words(&words)),
+            })
         })
     }
 
@@ -167,8 +175,10 @@ impl NumpyGenerator {
         py: Python<'py>,
         n: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = guarded(|| count(n, "n"))?;
-        self.draws(py, n, Generator::random)
+        crate::error::guard_py(|| {
+            let n = guarded(|| count(n, "n"))?;
+            self.draws(py, n, Generator::random)
+        })
     }
 
     /// `n` draws of `Generator.uniform(low, high)`.
@@ -179,23 +189,25 @@ impl NumpyGenerator {
         high: f64,
         n: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = guarded(|| {
-            let range = high - low;
-            if !range.is_finite() {
-                return Err(CoreError::invalid(
-                    "high",
-                    format!("high - low must be finite, got {range}"),
-                ));
-            }
-            if range.is_sign_negative() {
-                return Err(CoreError::invalid(
-                    "high",
-                    format!("high - low must be >= 0, got {range}"),
-                ));
-            }
-            count(n, "n")
-        })?;
-        self.draws(py, n, move |g| g.uniform(low, high))
+        crate::error::guard_py(|| {
+            let n = guarded(|| {
+                let range = high - low;
+                if !range.is_finite() {
+                    return Err(CoreError::invalid(
+                        "high",
+                        format!("high - low must be finite, got {range}"),
+                    ));
+                }
+                if range.is_sign_negative() {
+                    return Err(CoreError::invalid(
+                        "high",
+                        format!("high - low must be >= 0, got {range}"),
+                    ));
+                }
+                count(n, "n")
+            })?;
+            self.draws(py, n, move |g| g.uniform(low, high))
+        })
     }
 
     /// `n` draws of `Generator.integers(low, high)` (int64, `high` exclusive).
@@ -206,18 +218,20 @@ impl NumpyGenerator {
         high: &Bound<'py, PyAny>,
         n: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let (low, high, n) = guarded(|| {
-            let low = int_in::<i64>(low, "low", "int64 range")?;
-            let high = int_in::<i64>(high, "high", "int64 range")?;
-            if high <= low {
-                return Err(CoreError::invalid(
-                    "high",
-                    format!("high must exceed low, got low={low}, high={high}"),
-                ));
-            }
-            Ok((low, high, count(n, "n")?))
-        })?;
-        self.draws(py, n, move |g| g.integers(low, high))
+        crate::error::guard_py(|| {
+            let (low, high, n) = guarded(|| {
+                let low = int_in::<i64>(low, "low", "int64 range")?;
+                let high = int_in::<i64>(high, "high", "int64 range")?;
+                if high <= low {
+                    return Err(CoreError::invalid(
+                        "high",
+                        format!("high must exceed low, got low={low}, high={high}"),
+                    ));
+                }
+                Ok((low, high, count(n, "n")?))
+            })?;
+            self.draws(py, n, move |g| g.integers(low, high))
+        })
     }
 
     /// `n` draws of the index `Generator.choice(seq)` picks from a sequence of length `n_pop`.
@@ -227,17 +241,19 @@ impl NumpyGenerator {
         n_pop: &Bound<'py, PyAny>,
         n: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let (n_pop, n) = guarded(|| {
-            let n_pop = count(n_pop, "n_pop")?;
-            if n_pop == 0 {
-                return Err(CoreError::invalid(
-                    "n_pop",
-                    "the population must not be empty",
-                ));
-            }
-            Ok((n_pop, count(n, "n")?))
-        })?;
-        self.draws(py, n, move |g| g.choice_index(n_pop) as i64)
+        crate::error::guard_py(|| {
+            let (n_pop, n) = guarded(|| {
+                let n_pop = population(n_pop, "n_pop")?;
+                if n_pop == 0 {
+                    return Err(CoreError::invalid(
+                        "n_pop",
+                        "the population must not be empty",
+                    ));
+                }
+                Ok((n_pop, count(n, "n")?))
+            })?;
+            self.draws(py, n, move |g| g.choice_index(n_pop) as i64)
+        })
     }
 
     /// `Generator.choice(range(n_pop), size, replace=False)`.
@@ -247,27 +263,34 @@ impl NumpyGenerator {
         n_pop: &Bound<'py, PyAny>,
         size: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let (n_pop, size) = guarded(|| {
-            let n_pop = count(n_pop, "n_pop")?;
-            let size = count(size, "size")?;
-            if size > n_pop {
-                return Err(CoreError::invalid(
-                    "size",
-                    format!("cannot take {size} samples from {n_pop} without replacement"),
-                ));
-            }
-            Ok((n_pop, size))
-        })?;
-        let out = py.detach(|| {
-            guarded(|| {
-                let mut g = lock(&self.inner, "self", GENERATOR)?;
-                Ok(g.choice_no_replace(n_pop, size)
-                    .into_iter()
-                    .map(|v| v as i64)
-                    .collect::<Vec<i64>>())
-            })
-        })?;
-        Ok(out.into_pyarray(py))
+        crate::error::guard_py(|| {
+            let (n_pop, size) = guarded(|| {
+                let n_pop = population(n_pop, "n_pop")?;
+                let size = count(size, "size")?;
+                // numpy's algorithm shuffles the whole population when the sample is a large share
+                // of a large one (`n_pop > 10000 and size > n_pop / 50`): that array is allocated.
+                if n_pop > 10_000 && size > n_pop / 50 {
+                    rad_core::checked_size("n_pop", "n_pop (the population shuffled)", &[n_pop], 8)?;
+                }
+                if size > n_pop {
+                    return Err(CoreError::invalid(
+                        "size",
+                        format!("cannot take {size} samples from {n_pop} without replacement"),
+                    ));
+                }
+                Ok((n_pop, size))
+            })?;
+            let out = py.detach(|| {
+                guarded(|| {
+                    let mut g = lock(&self.inner, GENERATOR)?;
+                    Ok(g.choice_no_replace(n_pop, size)
+                        .into_iter()
+                        .map(|v| v as i64)
+                        .collect::<Vec<i64>>())
+                })
+            })?;
+            Ok(out.into_pyarray(py))
+        })
     }
 
     /// `n` draws of `Generator.standard_normal()`.
@@ -276,8 +299,10 @@ impl NumpyGenerator {
         py: Python<'py>,
         n: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = guarded(|| count(n, "n"))?;
-        self.draws(py, n, Generator::standard_normal)
+        crate::error::guard_py(|| {
+            let n = guarded(|| count(n, "n"))?;
+            self.draws(py, n, Generator::standard_normal)
+        })
     }
 
     /// `n` draws of `Generator.normal(loc, scale)`.
@@ -288,16 +313,18 @@ impl NumpyGenerator {
         scale: f64,
         n: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = guarded(|| {
-            if !scale.is_nan() && scale.is_sign_negative() {
-                return Err(CoreError::invalid(
-                    "scale",
-                    format!("scale must be >= 0, got {scale}"),
-                ));
-            }
-            count(n, "n")
-        })?;
-        self.draws(py, n, move |g| g.normal(loc, scale))
+        crate::error::guard_py(|| {
+            let n = guarded(|| {
+                if !scale.is_nan() && scale.is_sign_negative() {
+                    return Err(CoreError::invalid(
+                        "scale",
+                        format!("scale must be >= 0, got {scale}"),
+                    ));
+                }
+                count(n, "n")
+            })?;
+            self.draws(py, n, move |g| g.normal(loc, scale))
+        })
     }
 
     /// The permutation `Generator.shuffle` makes of `list(range(list_len))`.
@@ -306,39 +333,45 @@ impl NumpyGenerator {
         py: Python<'py>,
         list_len: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let len = guarded(|| count(list_len, "list_len"))?;
-        let out = py.detach(|| {
-            guarded(|| {
-                let len =
-                    i64::try_from(len).map_err(|_| CoreError::invalid("list_len", "too long"))?;
-                let mut xs: Vec<i64> = (0..len).collect();
-                lock(&self.inner, "self", GENERATOR)?.shuffle(&mut xs);
-                Ok(xs)
-            })
-        })?;
-        Ok(out.into_pyarray(py))
+        crate::error::guard_py(|| {
+            let len = guarded(|| count(list_len, "list_len"))?;
+            let out = py.detach(|| {
+                guarded(|| {
+                    let len =
+                        i64::try_from(len).map_err(|_| CoreError::invalid("list_len", "too long"))?;
+                    let mut xs: Vec<i64> = (0..len).collect();
+                    lock(&self.inner, GENERATOR)?.shuffle(&mut xs);
+                    Ok(xs)
+                })
+            })?;
+            Ok(out.into_pyarray(py))
+        })
     }
 
     /// The state in numpy's `bit_generator.state` format.
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let st = guarded(|| Ok(lock(&self.inner, "self", GENERATOR)?.state()))?;
-        let inner = PyDict::new(py);
-        inner.set_item("state", st.state)?;
-        inner.set_item("inc", st.inc)?;
-        let d = PyDict::new(py);
-        d.set_item("bit_generator", "PCG64")?;
-        d.set_item("state", inner)?;
-        d.set_item("has_uint32", i64::from(st.has_uint32))?;
-        d.set_item("uinteger", st.uinteger)?;
-        Ok(d)
+        crate::error::guard_py(|| {
+            let st = guarded(|| Ok(lock(&self.inner, GENERATOR)?.state()))?;
+            let inner = PyDict::new(py);
+            inner.set_item("state", st.state)?;
+            inner.set_item("inc", st.inc)?;
+            let d = PyDict::new(py);
+            d.set_item("bit_generator", "PCG64")?;
+            d.set_item("state", inner)?;
+            d.set_item("has_uint32", i64::from(st.has_uint32))?;
+            d.set_item("uinteger", st.uinteger)?;
+            Ok(d)
+        })
     }
 
     /// Sets the state from numpy's `bit_generator.state` format.
     fn set_state(&self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        guarded(|| {
-            let st = parse_state(state)?;
-            lock(&self.inner, "self", GENERATOR)?.set_state(st);
-            Ok(())
+        crate::error::guard_py(|| {
+            guarded(|| {
+                let st = parse_state(state)?;
+                lock(&self.inner, GENERATOR)?.set_state(st);
+                Ok(())
+            })
         })
     }
 }

@@ -1,33 +1,59 @@
 //! `_core.NeighbourhoodKernel`: the batched neighbourhood sampler.
 
-use crate::error::{guarded, lock, to_py};
-use numpy::{IntoPyArray, PyArrayDyn, PyReadonlyArray2, PyUntypedArrayMethods};
+use crate::args::{describe, rows_of, DtypeName, ObsArray, PyIndex};
+use crate::error::{guarded, lock};
+use crate::with_obs;
+use numpy::{IntoPyArray, PyArrayDescrMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use rad_core::{Ball, Mode, NeighbourhoodSampler, Norm, ObsScalar};
+use rad_core::{Ball, CoreError, Mode, NeighbourhoodSampler, Norm, ObsScalar};
 use std::sync::Mutex;
 
 /// Output elements from which a call releases the GIL.
 const DETACH_THRESHOLD: usize = 1 << 14;
 
+/// The noun of this kernel's poisoned-lock error.
+const SAMPLER: &str = "sampler";
+
 /// Holds the sampler state (one random stream per row) behind a lock.
 #[pyclass(module = "rad_wrappers._core", name = "NeighbourhoodKernel")]
 pub struct NeighbourhoodKernel {
     pub(crate) inner: Mutex<NeighbourhoodSampler>,
-    k: usize,
+    pub(crate) k: usize,
     /// The shape of one observation and its dtype, for `sample_shaped`.
     layout: Option<(Vec<usize>, String)>,
 }
 
+impl NeighbourhoodKernel {
+    /// Samples `[N, D]` observations (any layout) into `buf` (`[N, K, D]`, C order), the GIL
+    /// released for large batches (releasing it costs more than a small batch takes).
+    fn sample_into<T: ObsScalar>(&self, py: Python<'_>, obs: ndarray::ArrayView2<'_, T>, buf: &mut [T]) -> PyResult<()> {
+        let big = buf.len() >= DETACH_THRESHOLD;
+        let mut work = || guarded(|| lock(&self.inner, SAMPLER)?.sample_into(obs, buf));
+        if big {
+            py.detach(work)
+        } else {
+            work()
+        }
+    }
+
+    /// The number of sample values of `n` observations, checked against the size limit.
+    fn sample_len<T: ObsScalar>(&self, n: usize) -> Result<usize, CoreError> {
+        lock(&self.inner, SAMPLER)?.sample_len::<T>(n)
+    }
+}
+
 /// `[N, K, D]` samples reshaped to `[K, *shape]` (one observation) or `[N, K, *shape]`,
-/// written into `out` when given (it must have that shape and dtype).
-fn shaped<'py, T: ObsScalar + numpy::Element>(
+/// written into `out` when given (it must have that shape and dtype; any memory layout).
+/// `None` when `obs` has neither shape.
+fn shaped<'py, T: ObsScalar + numpy::Element + DtypeName>(
     py: Python<'py>,
     kernel: &NeighbourhoodKernel,
-    obs: numpy::PyReadonlyArrayDyn<'py, T>,
+    obs: PyReadonlyArrayDyn<'py, T>,
     shape: &[usize],
     out: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Option<Bound<'py, PyAny>>> {
-    let dims = obs.shape();
+    let view = obs.as_array();
+    let dims = view.shape();
     let (n, single) = if dims == shape {
         (1, true)
     } else if dims.len() == shape.len() + 1 && &dims[1..] == shape {
@@ -35,64 +61,70 @@ fn shaped<'py, T: ObsScalar + numpy::Element>(
     } else {
         return Ok(None);
     };
-    let d: usize = shape.iter().product();
-    let Ok(flat) = obs.as_slice() else { return Ok(None) };
-    let view = ndarray::ArrayView2::from_shape((n, d), flat).map_err(|e| to_py(rad_core::CoreError::invalid("obs", e.to_string())))?;
     let mut full = Vec::with_capacity(shape.len() + 2);
     if !single {
         full.push(n);
     }
     full.push(kernel.k);
     full.extend_from_slice(shape);
-    let big = n * d * kernel.k >= DETACH_THRESHOLD;
-    let go = |buf: &mut [T]| {
-        guarded(|| {
-            let mut s = lock(&kernel.inner, "self", "sampler")?;
-            s.sample_into(view, buf)
-        })
-    };
-    // Releasing the GIL costs more than a small batch takes: only large ones do.
-    let run = |buf: &mut [T]| if big { py.detach(|| go(buf)) } else { go(buf) };
+    let rows = guarded(|| rows_of(view, n, shape.iter().product()))?;
     if let Some(target) = out {
-        let bad = || {
-            to_py(rad_core::CoreError::shape("out", format!("a C-contiguous writable array {full:?} of the observations' dtype"), describe(target)))
-        };
-        let mut arr = target.extract::<numpy::PyReadwriteArrayDyn<'py, T>>().map_err(|_| bad())?;
-        if arr.shape() != full.as_slice() {
-            return Err(bad());
+        let expected = || format!("a writable {} array of shape {full:?}", T::NAME);
+        let untyped = guarded(|| target.cast::<PyUntypedArray>().map_err(|_| CoreError::dtype("out", expected(), describe(target))))?;
+        if !untyped.dtype().is_equiv_to(&numpy::dtype::<T>(py)) {
+            return Err(crate::error::to_py(CoreError::dtype("out", expected(), describe(target))));
         }
-        let buf = arr.as_slice_mut().map_err(|_| bad())?;
-        run(buf)?;
+        if untyped.shape() != full.as_slice() {
+            return Err(crate::error::to_py(CoreError::shape("out", expected(), describe(target))));
+        }
+        let mut arr = guarded(|| {
+            target
+                .extract::<numpy::PyReadwriteArrayDyn<'py, T>>()
+                .map_err(|e| CoreError::invalid("out", format!("cannot write into it ({e}): pass a writable array that is not `obs` itself")))
+        })?;
+        let mut dest = arr.as_array_mut();
+        match dest.as_slice_mut() {
+            // C order: sample straight into it.
+            Some(buf) => kernel.sample_into(py, rows.view(), buf)?,
+            // Any other layout: sample into C order, then write through its strides.
+            None => {
+                let mut buf = vec![T::ZERO; guarded(|| kernel.sample_len::<T>(n))?];
+                kernel.sample_into(py, rows.view(), &mut buf)?;
+                let src = guarded(|| {
+                    ndarray::ArrayViewD::from_shape(ndarray::IxDyn(&full), &buf).map_err(|e| CoreError::internal(format!("shaping the samples: {e}")))
+                })?;
+                dest.assign(&src);
+            }
+        }
         return Ok(Some(target.clone()));
     }
-    let mut buf = vec![T::ZERO; n * kernel.k * d];
-    run(&mut buf)?;
-    let arr = ndarray::ArrayD::from_shape_vec(ndarray::IxDyn(&full), buf).map_err(|e| to_py(rad_core::CoreError::invalid("obs", e.to_string())))?;
+    let mut buf = vec![T::ZERO; guarded(|| kernel.sample_len::<T>(n))?];
+    kernel.sample_into(py, rows.view(), &mut buf)?;
+    let arr = guarded(|| {
+        ndarray::ArrayD::from_shape_vec(ndarray::IxDyn(&full), buf).map_err(|e| CoreError::internal(format!("shaping the samples: {e}")))
+    })?;
     Ok(Some(arr.into_pyarray(py).into_any()))
 }
 
+/// `[N, K, D]` samples of `[N, D]` observations (any layout).
 fn sample_typed<'py, T: ObsScalar + numpy::Element>(
     py: Python<'py>,
     kernel: &NeighbourhoodKernel,
-    obs: PyReadonlyArray2<'py, T>,
-) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+    obs: PyReadonlyArrayDyn<'py, T>,
+) -> PyResult<Bound<'py, PyAny>> {
     let view = obs.as_array();
-    let work = || {
-        guarded(|| {
-            let mut s = lock(&kernel.inner, "self", "sampler")?;
-            s.sample(view.view())
-        })
-    };
-    // Releasing the GIL costs more than a small batch takes: only large ones do.
-    let out = if view.len() * kernel.k >= DETACH_THRESHOLD { py.detach(work)? } else { work()? };
-    Ok(out.into_dyn().into_pyarray(py))
-}
-
-fn describe(x: &Bound<'_, PyAny>) -> String {
-    match x.cast::<numpy::PyUntypedArray>() {
-        Ok(a) => format!("an array of dtype {} and shape {:?}", a.dtype(), a.shape()),
-        Err(_) => x.get_type().name().map(|n| format!("a {n}")).unwrap_or_else(|_| "an object".to_string()),
+    if view.ndim() != 2 {
+        return Err(crate::error::to_py(CoreError::shape("obs", "a 2-D array [N, D] (flattened observations)", format!("{:?}", view.shape()))));
     }
+    let n = view.shape()[0];
+    let d = view.shape()[1];
+    let rows = guarded(|| rows_of(view, n, d))?;
+    let mut buf = vec![T::ZERO; guarded(|| kernel.sample_len::<T>(n))?];
+    kernel.sample_into(py, rows.view(), &mut buf)?;
+    let arr = guarded(|| {
+        ndarray::Array3::from_shape_vec((n, kernel.k, d), buf).map_err(|e| CoreError::internal(format!("shaping the samples: {e}")))
+    })?;
+    Ok(arr.into_pyarray(py).into_any())
 }
 
 #[pymethods]
@@ -105,40 +137,34 @@ impl NeighbourhoodKernel {
         eps: Vec<f64>,
         low: Vec<f64>,
         high: Vec<f64>,
-        k: usize,
+        k: PyIndex,
         norm: &str,
         mode: &str,
         include_centre: bool,
-        seed: u64,
-        obs_shape: Option<Vec<usize>>,
+        seed: PyIndex,
+        obs_shape: Option<Vec<PyIndex>>,
         dtype: Option<String>,
     ) -> PyResult<Self> {
-        let norm: Norm = norm.parse().map_err(to_py)?;
-        let mode: Mode = mode.parse().map_err(to_py)?;
-        let ball = Ball::new(norm, eps).map_err(to_py)?;
-        let s = NeighbourhoodSampler::new(ball, k, mode, include_centre, low, high, seed).map_err(to_py)?;
-        Ok(NeighbourhoodKernel { inner: Mutex::new(s), k, layout: obs_shape.zip(dtype) })
+        crate::error::guard_py(|| {
+            guarded(|| {
+                let k: usize = k.get("k")?;
+                let seed: u64 = seed.get("seed")?;
+                let obs_shape = obs_shape.map(|s| s.iter().map(|v| v.get::<usize>("obs_shape")).collect::<Result<Vec<_>, _>>()).transpose()?;
+                let norm: Norm = norm.parse()?;
+                let mode: Mode = mode.parse()?;
+                let ball = Ball::new(norm, eps)?;
+                let s = NeighbourhoodSampler::new(ball, k, mode, include_centre, low, high, seed)?;
+                Ok::<_, CoreError>(NeighbourhoodKernel { inner: Mutex::new(s), k, layout: obs_shape.zip(dtype) })
+            })
+        })
     }
 
-    /// `[N, K, D]` samples for `[N, D]` observations (float32, float64 or uint8).
+    /// `[N, K, D]` samples for `[N, D]` observations (float32, float64 or uint8; any layout).
     fn sample<'py>(&self, py: Python<'py>, obs: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        if let Ok(a) = obs.extract::<PyReadonlyArray2<'py, f32>>() {
-            return Ok(sample_typed(py, self, a)?.into_any());
-        }
-        if let Ok(a) = obs.extract::<PyReadonlyArray2<'py, f64>>() {
-            return Ok(sample_typed(py, self, a)?.into_any());
-        }
-        if let Ok(a) = obs.extract::<PyReadonlyArray2<'py, u8>>() {
-            return Ok(sample_typed(py, self, a)?.into_any());
-        }
-        let described = match obs.cast::<numpy::PyUntypedArray>() {
-            Ok(a) => format!("an array of dtype {} and {} dimensions", a.dtype(), a.ndim()),
-            Err(_) => format!("a {}", obs.get_type().name()?),
-        };
-        Err(to_py(rad_core::CoreError::invalid(
-            "obs",
-            format!("got {described}: pass a 2-D float32, float64 or uint8 array [N, D]"),
-        )))
+        crate::error::guard_py(|| {
+            let arr = guarded(|| ObsArray::read(obs, "obs"))?;
+            with_obs!(arr, a => sample_typed(py, self, a))
+        })
     }
 
     /// Samples of one observation `obs_shape` or a batch `[N, *obs_shape]` of the kernel's dtype,
@@ -146,34 +172,30 @@ impl NeighbourhoodKernel {
     /// general path converts and checks it).
     #[pyo3(signature = (obs, out=None))]
     fn sample_shaped<'py>(&self, py: Python<'py>, obs: &Bound<'py, PyAny>, out: Option<&Bound<'py, PyAny>>) -> PyResult<Option<Bound<'py, PyAny>>> {
-        let Some((shape, dtype)) = &self.layout else { return Ok(None) };
-        match dtype.as_str() {
-            "float32" => match obs.extract::<numpy::PyReadonlyArrayDyn<'py, f32>>() {
-                Ok(a) => shaped(py, self, a, shape, out),
-                Err(_) => Ok(None),
-            },
-            "float64" => match obs.extract::<numpy::PyReadonlyArrayDyn<'py, f64>>() {
-                Ok(a) => shaped(py, self, a, shape, out),
-                Err(_) => Ok(None),
-            },
-            "uint8" => match obs.extract::<numpy::PyReadonlyArrayDyn<'py, u8>>() {
-                Ok(a) => shaped(py, self, a, shape, out),
-                Err(_) => Ok(None),
-            },
-            _ => Ok(None),
-        }
+        crate::error::guard_py(|| {
+            let Some((shape, dtype)) = &self.layout else { return Ok(None) };
+            let Ok(arr) = ObsArray::read(obs, "obs") else { return Ok(None) };
+            if arr.dtype_name() != dtype {
+                return Ok(None);
+            }
+            with_obs!(arr, a => shaped(py, self, a, shape, out))
+        })
     }
 
     /// Restarts every row's stream from `seed`.
-    fn reseed(&self, seed: u64) -> PyResult<()> {
-        let mut s = lock(&self.inner, "self", "sampler").map_err(to_py)?;
-        s.reseed(seed);
-        Ok(())
+    fn reseed(&self, seed: PyIndex) -> PyResult<()> {
+        crate::error::guard_py(|| {
+            guarded(|| {
+                let seed: u64 = seed.get("seed")?;
+                lock(&self.inner, SAMPLER)?.reseed(seed);
+                Ok::<_, CoreError>(())
+            })
+        })
     }
 
     /// Samples per observation.
     #[getter]
-    fn k(&self) -> usize {
-        self.k
+    fn k(&self) -> PyResult<usize> {
+        crate::error::guard_py(|| Ok(self.k))
     }
 }

@@ -1,22 +1,42 @@
 //! Bindings of `rad_core::schedule`: `every_mask`, `bernoulli_mask`, `TopFractionKernel`.
 
-use crate::error::{guarded, lock, to_py};
+use crate::args::{u64_list, PyIndex};
+use crate::error::{guarded, lock};
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use rad_core::schedule::{self, TopFraction};
+use rad_core::CoreError;
 use std::sync::Mutex;
 
 /// Which `(step, episode)` pairs `Every(t_adv, offset)` attacks, as a bool array.
 #[pyfunction]
-#[pyo3(signature = (steps, episodes, t_adv, offset = 0))]
-fn every_mask<'py>(py: Python<'py>, steps: Vec<u64>, episodes: Vec<u64>, t_adv: u64, offset: u64) -> PyResult<Bound<'py, PyArray1<bool>>> {
-    Ok(guarded(|| schedule::every_mask(&steps, &episodes, t_adv, offset))?.into_pyarray(py))
+#[pyo3(signature = (steps, episodes, t_adv, offset = PyIndex::of(0)), text_signature = "(steps, episodes, t_adv, offset=0)")]
+fn every_mask<'py>(
+    py: Python<'py>,
+    steps: &Bound<'py, PyAny>,
+    episodes: &Bound<'py, PyAny>,
+    t_adv: PyIndex,
+    offset: PyIndex,
+) -> PyResult<Bound<'py, PyArray1<bool>>> {
+    crate::error::guard_py(|| {
+        let out = guarded(|| {
+            let (t_adv, offset) = (t_adv.get("t_adv")?, offset.get("offset")?);
+            schedule::every_mask(&u64_list(steps, "steps")?, &u64_list(episodes, "episodes")?, t_adv, offset)
+        })?;
+        Ok(out.into_pyarray(py))
+    })
 }
 
 /// Which `(step, episode)` pairs `Bernoulli(p, seed)` attacks, as a bool array.
 #[pyfunction]
-fn bernoulli_mask<'py>(py: Python<'py>, steps: Vec<u64>, episodes: Vec<u64>, p: f64, seed: u64) -> PyResult<Bound<'py, PyArray1<bool>>> {
-    Ok(guarded(|| schedule::bernoulli_mask(&steps, &episodes, p, seed))?.into_pyarray(py))
+fn bernoulli_mask<'py>(py: Python<'py>, steps: &Bound<'py, PyAny>, episodes: &Bound<'py, PyAny>, p: f64, seed: PyIndex) -> PyResult<Bound<'py, PyArray1<bool>>> {
+    crate::error::guard_py(|| {
+        let out = guarded(|| {
+            let seed = seed.get("seed")?;
+            schedule::bernoulli_mask(&u64_list(steps, "steps")?, &u64_list(episodes, "episodes")?, p, seed)
+        })?;
+        Ok(out.into_pyarray(py))
+    })
 }
 
 /// The noun of this kernel's poisoned-lock error.
@@ -33,44 +53,55 @@ impl TopFractionKernel {
     /// See `_core.pyi`.
     #[new]
     #[pyo3(signature = (fraction, window, seed))]
-    fn new(fraction: f64, window: usize, seed: u64) -> PyResult<Self> {
-        Ok(TopFractionKernel { inner: Mutex::new(TopFraction::new(fraction, window, seed).map_err(to_py)?) })
+    fn new(fraction: f64, window: PyIndex, seed: PyIndex) -> PyResult<Self> {
+        guarded(|| Ok::<_, CoreError>(TopFractionKernel { inner: Mutex::new(TopFraction::new(fraction, window.get("window")?, seed.get("seed")?)?) }))
     }
 
     /// Admits each score in turn; `True` where it is in the top fraction.
     fn admit<'py>(&self, py: Python<'py>, scores: Vec<f64>) -> PyResult<Bound<'py, PyArray1<bool>>> {
-        let out = guarded(|| lock(&self.inner, "self", KERNEL)?.admit_all(&scores))?;
-        Ok(out.into_pyarray(py))
+        crate::error::guard_py(|| {
+            let out = guarded(|| lock(&self.inner, KERNEL)?.admit_all(&scores))?;
+            Ok(out.into_pyarray(py))
+        })
     }
 
     /// Forgets every score.
     fn clear(&self) -> PyResult<()> {
-        lock(&self.inner, "self", KERNEL).map_err(to_py)?.clear();
-        Ok(())
+        crate::error::guard_py(|| {
+            guarded(|| {
+                lock(&self.inner, KERNEL)?.clear();
+                Ok::<_, CoreError>(())
+            })
+        })
     }
 
     /// Forgets every score and restarts the tie-breaking stream from `seed`.
-    fn reseed(&self, seed: u64) -> PyResult<()> {
-        lock(&self.inner, "self", KERNEL).map_err(to_py)?.reseed(seed);
-        Ok(())
+    fn reseed(&self, seed: PyIndex) -> PyResult<()> {
+        crate::error::guard_py(|| {
+            guarded(|| {
+                let seed = seed.get("seed")?;
+                lock(&self.inner, KERNEL)?.reseed(seed);
+                Ok::<_, CoreError>(())
+            })
+        })
     }
 
     /// Scores currently in the window.
     #[getter]
     fn seen(&self) -> PyResult<usize> {
-        Ok(lock(&self.inner, "self", KERNEL).map_err(to_py)?.seen())
+        guarded(|| Ok::<_, CoreError>(lock(&self.inner, KERNEL)?.seen()))
     }
 
     /// The admitted fraction.
     #[getter]
     fn fraction(&self) -> PyResult<f64> {
-        Ok(lock(&self.inner, "self", KERNEL).map_err(to_py)?.fraction())
+        guarded(|| Ok::<_, CoreError>(lock(&self.inner, KERNEL)?.fraction()))
     }
 
     /// The window length.
     #[getter]
     fn window(&self) -> PyResult<usize> {
-        Ok(lock(&self.inner, "self", KERNEL).map_err(to_py)?.window())
+        guarded(|| Ok::<_, CoreError>(lock(&self.inner, KERNEL)?.window()))
     }
 }
 

@@ -286,6 +286,14 @@ pub struct HighwayRewardParams {
     pub vehicle_size: (f64, f64),
 }
 
+/// The most simulation frames per decision step the oracle follows (highway-env uses 15 at most
+/// by default; the ego path holds one point per frame).
+pub const MAX_FRAMES: usize = 1 << 16;
+
+/// The names of the terms, in the order [`HighwayTerms::values`] gives them: the keys of the
+/// bindings' `terms()` dict (highway-env's `info["rewards"]` names, and `on_road`).
+pub const TERM_NAMES: [&str; 7] = ["collision", "right_lane", "high_speed", "lane_change", "merging_speed", "arrived", "on_road"];
+
 /// The reward terms of one observation-action pair, before weighting.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct HighwayTerms {
@@ -303,6 +311,13 @@ pub struct HighwayTerms {
     pub arrived: f64,
     /// 1 on the road, 0 off it.
     pub on_road: f64,
+}
+
+impl HighwayTerms {
+    /// The terms in the order of [`TERM_NAMES`].
+    pub fn values(&self) -> [f64; 7] {
+        [self.collision, self.right_lane, self.high_speed, self.lane_change, self.merging_speed, self.arrived, self.on_road]
+    }
 }
 
 /// A vehicle in world coordinates.
@@ -376,12 +391,16 @@ impl HighwayReward {
         if e.frames == 0 {
             return Err(CoreError::invalid("frames", "must be at least 1 (simulation_frequency // policy_frequency)"));
         }
+        if e.frames > MAX_FRAMES {
+            return Err(CoreError::invalid("frames", format!("it is {}: pass at most {MAX_FRAMES} frames per decision step", e.frames)));
+        }
+        crate::checked_size("vehicles", "vehicles * features (observation width)", &[p.layout.vehicles, p.layout.features], 8)?;
         if e.collision_frames > e.frames {
             return Err(CoreError::invalid("collision_frames", format!("got {} for {} frames per step: pass at most frames", e.collision_frames, e.frames)));
         }
         for (arg, v) in [("dt", e.dt), ("tau_speed", e.tau_speed), ("tau_lateral", e.tau_lateral)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(CoreError::invalid(arg, format!("got {v}: pass a positive number of seconds")));
+            if !(v.is_finite() && v > 0.0 && v <= 3600.0) {
+                return Err(CoreError::invalid(arg, format!("got {v}: pass a positive number of seconds, at most 3600")));
             }
         }
         match p.lanes {

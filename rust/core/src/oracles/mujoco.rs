@@ -186,6 +186,10 @@ impl LocomotionParams {
     }
 }
 
+/// The names of the reward's terms, in the order [`RewardTerms::columns`] gives them: the keys of
+/// the bindings' `terms()` dict.
+pub const TERM_NAMES: [&str; 4] = ["forward", "ctrl_cost", "healthy", "contact_cost"];
+
 /// The reward split into the env's `info` terms, one value per row.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RewardTerms {
@@ -200,6 +204,12 @@ pub struct RewardTerms {
 }
 
 impl RewardTerms {
+    /// Each term with its name from [`TERM_NAMES`].
+    pub fn columns(self) -> [(&'static str, Array1<f64>); 4] {
+        let [f, c, h, k] = TERM_NAMES;
+        [(f, self.forward), (c, self.ctrl_cost), (h, self.healthy), (k, self.contact_cost)]
+    }
+
     /// `forward + healthy − ctrl_cost − contact_cost`, the env's order of terms.
     pub fn total(&self) -> Array1<f64> {
         &self.forward + &self.healthy - (&self.ctrl_cost + &self.contact_cost)
@@ -250,6 +260,20 @@ impl LocomotionReward {
                     layout.nq,
                     layout.nv,
                     body.name()
+                ),
+            ));
+        }
+        let width = layout.nq.checked_add(layout.nv).and_then(|w| w.checked_add(layout.contact_forces));
+        if width.is_none_or(|w| w > crate::MAX_ELEMENTS) || params.action_dim > crate::MAX_ELEMENTS {
+            return Err(CoreError::invalid(
+                "layout",
+                format!(
+                    "nq + nv + contact_forces = {} + {} + {} and action_dim = {} must each be at most {}: pass the env's model sizes",
+                    layout.nq,
+                    layout.nv,
+                    layout.contact_forces,
+                    params.action_dim,
+                    crate::MAX_ELEMENTS
                 ),
             ));
         }

@@ -1,22 +1,20 @@
 //! `_core.HighwayRewardKernel`: the highway-env reward oracle over batches.
 
-use crate::error::{guarded, to_py};
+use crate::args::{describe, f64_array, PyIndex};
+use crate::error::guarded;
 use ndarray::{Array1, ArrayView1, ArrayView2};
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rad_core::oracles::highway::{
-    EgoModel, ExitZone, FeatureLayout, HighwayReward, HighwayRewardParams, HighwayTerms, MetaAction, RampZone, RewardForm, RewardWeights,
-    StraightLanes,
+    EgoModel, ExitZone, FeatureLayout, HighwayReward, HighwayRewardParams, MetaAction, RampZone, RewardForm, RewardWeights, StraightLanes,
+    TERM_NAMES,
 };
 use rad_core::CoreError;
 use std::collections::HashMap;
 
 /// The weight names the kernel takes (the env config's keys).
 const WEIGHT_NAMES: &str = "collision_reward, right_lane_reward, high_speed_reward, lane_change_reward, merging_speed_reward, arrived_reward";
-
-/// One column of `terms`: its name and how to read it from a row's terms.
-type TermColumn = (&'static str, fn(&HighwayTerms) -> f64);
 
 /// Holds the validated oracle; immutable, so shared freely across threads.
 #[pyclass(module = "rad_wrappers._core", name = "HighwayRewardKernel", frozen)]
@@ -50,21 +48,14 @@ fn weights_from(w: &HashMap<String, f64>, speed_range: (f64, f64), normalize: bo
     Ok(out)
 }
 
-fn describe(x: &Bound<'_, PyAny>) -> String {
-    match x.cast::<numpy::PyUntypedArray>() {
-        Ok(a) => format!("an array of dtype {} and {} dimensions", a.dtype(), a.ndim()),
-        Err(_) => x.get_type().name().map_or_else(|_| "an object".to_string(), |n| format!("a {n}")),
-    }
-}
-
-fn actions_from(actions: &Bound<'_, PyAny>) -> PyResult<Array1<f64>> {
+fn actions_from(actions: &Bound<'_, PyAny>) -> Result<Array1<f64>, CoreError> {
     if let Ok(a) = actions.extract::<PyReadonlyArray1<'_, i64>>() {
         return Ok(a.as_array().mapv(|v| v as f64));
     }
     if let Ok(a) = actions.extract::<PyReadonlyArray1<'_, f64>>() {
         return Ok(a.as_array().to_owned());
     }
-    Err(to_py(CoreError::invalid("actions", format!("got {}: pass a 1-D int64 or float64 array [M] of action codes", describe(actions)))))
+    Err(CoreError::dtype("actions", "a 1-D int64 or float64 array [M] of action codes", describe(actions)))
 }
 
 fn with_batch<'py, T: Send>(
@@ -72,10 +63,7 @@ fn with_batch<'py, T: Send>(
     actions: &Bound<'py, PyAny>,
     f: impl FnOnce(ArrayView2<'_, f64>, ArrayView1<'_, f64>) -> Result<T, CoreError> + Send,
 ) -> PyResult<T> {
-    let o = obs
-        .extract::<PyReadonlyArray2<'py, f64>>()
-        .map_err(|_| to_py(CoreError::invalid("obs", format!("got {}: pass a 2-D float64 array [M, V*F]", describe(obs)))))?;
-    let a = actions_from(actions)?;
+    let (o, a) = guarded(|| Ok::<_, CoreError>((f64_array::<ndarray::Ix2>(obs, "obs")?, actions_from(actions)?)))?;
     let view = o.as_array();
     obs.py().detach(|| guarded(|| f(view, a.view())))
 }
@@ -90,77 +78,84 @@ impl HighwayRewardKernel {
         form: &str,
         features: Vec<String>,
         ranges: Vec<(String, f64, f64)>,
-        vehicles: usize,
+        vehicles: PyIndex,
         absolute: bool,
         weights: HashMap<String, f64>,
         speed_range: (f64, f64),
         normalize: bool,
         target_speeds: Vec<f64>,
-        frames: usize,
+        frames: PyIndex,
         dt: f64,
         tau_speed: f64,
         tau_lateral: f64,
-        collision_frames: usize,
+        collision_frames: PyIndex,
         lanes: Option<(usize, f64)>,
         actions: Vec<(i8, i8, bool)>,
         exits: Vec<(f64, f64, f64, f64, f64, f64)>,
         ramp: Option<(f64, f64, f64, f64, f64)>,
         vehicle_size: (f64, f64),
     ) -> PyResult<Self> {
-        let params = HighwayRewardParams {
-            form: form.parse::<RewardForm>().map_err(to_py)?,
-            layout: FeatureLayout::from_names(&features, &ranges, vehicles, absolute).map_err(to_py)?,
-            weights: weights_from(&weights, speed_range, normalize).map_err(to_py)?,
-            ego: EgoModel { target_speeds, frames, dt, tau_speed, tau_lateral, collision_frames },
-            lanes: lanes.map(|(count, width)| StraightLanes { count, width }),
-            actions: actions.into_iter().map(|(lane_shift, speed_shift, lane_change)| MetaAction { lane_shift, speed_shift, lane_change }).collect(),
-            exits: exits
-                .into_iter()
-                .map(|(x, y, dx, dy, min_longitudinal, half_width)| ExitZone { origin: (x, y), direction: (dx, dy), min_longitudinal, half_width })
-                .collect(),
-            ramp: ramp.map(|(x_min, x_max, y_centre, half_width, target_speed)| RampZone { x_range: (x_min, x_max), y_centre, half_width, target_speed }),
-            vehicle_size,
-        };
-        Ok(HighwayRewardKernel { inner: HighwayReward::new(params).map_err(to_py)? })
+        crate::error::guard_py(|| {
+            let inner = guarded(|| {
+                let params = HighwayRewardParams {
+                    form: form.parse::<RewardForm>()?,
+                    layout: FeatureLayout::from_names(&features, &ranges, vehicles.get("vehicles")?, absolute)?,
+                    weights: weights_from(&weights, speed_range, normalize)?,
+                    ego: EgoModel {
+                        target_speeds,
+                        frames: frames.get("frames")?,
+                        dt,
+                        tau_speed,
+                        tau_lateral,
+                        collision_frames: collision_frames.get("collision_frames")?,
+                    },
+                    lanes: lanes.map(|(count, width)| StraightLanes { count, width }),
+                    actions: actions.into_iter().map(|(lane_shift, speed_shift, lane_change)| MetaAction { lane_shift, speed_shift, lane_change }).collect(),
+                    exits: exits
+                        .into_iter()
+                        .map(|(x, y, dx, dy, min_longitudinal, half_width)| ExitZone { origin: (x, y), direction: (dx, dy), min_longitudinal, half_width })
+                        .collect(),
+                    ramp: ramp.map(|(x_min, x_max, y_centre, half_width, target_speed)| RampZone { x_range: (x_min, x_max), y_centre, half_width, target_speed }),
+                    vehicle_size,
+                };
+                HighwayReward::new(params)
+            })?;
+            Ok(HighwayRewardKernel { inner })
+        })
     }
 
     /// `[M]` rewards of `[M, V*F]` float64 observations and `[M]` action codes.
     fn rewards<'py>(&self, obs: &Bound<'py, PyAny>, actions: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let out = with_batch(obs, actions, |o, a| self.inner.rewards(o, a))?;
-        Ok(out.into_pyarray(obs.py()))
+        crate::error::guard_py(|| {
+            let out = with_batch(obs, actions, |o, a| self.inner.rewards(o, a))?;
+            Ok(out.into_pyarray(obs.py()))
+        })
     }
 
     /// The unweighted terms, a dict of name to `[M]` float64.
     fn terms<'py>(&self, obs: &Bound<'py, PyAny>, actions: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
-        let py = obs.py();
-        let terms = with_batch(obs, actions, |o, a| self.inner.terms(o, a))?;
-        let out = PyDict::new(py);
-        let columns: [TermColumn; 7] = [
-            ("collision", |t| t.collision),
-            ("right_lane", |t| t.right_lane),
-            ("high_speed", |t| t.high_speed),
-            ("lane_change", |t| t.lane_change),
-            ("merging_speed", |t| t.merging_speed),
-            ("arrived", |t| t.arrived),
-            ("on_road", |t| t.on_road),
-        ];
-        for (name, get) in columns {
-            let col: Array1<f64> = terms.iter().map(get).collect();
-            out.set_item(name, col.into_pyarray(py))?;
-        }
-        Ok(out)
+        crate::error::guard_py(|| {
+            let py = obs.py();
+            let terms = with_batch(obs, actions, |o, a| self.inner.terms(o, a))?;
+            let out = PyDict::new(py);
+            for (c, name) in TERM_NAMES.iter().enumerate() {
+                let col: Array1<f64> = terms.iter().map(|t| t.values()[c]).collect();
+                out.set_item(*name, col.into_pyarray(py))?;
+            }
+            Ok(out)
+        })
     }
 
     /// Features per vehicle row.
     #[getter]
-    fn features(&self) -> usize {
-        self.inner.params().layout.features
+    fn features(&self) -> PyResult<usize> {
+        guarded(|| Ok::<_, CoreError>(self.inner.params().layout.features))
     }
 
     /// Vehicle rows.
     #[getter]
-    fn vehicles(&self) -> usize {
-        self.inner.params().layout.vehicles
+    fn vehicles(&self) -> PyResult<usize> {
+        guarded(|| Ok::<_, CoreError>(self.inner.params().layout.vehicles))
     }
 }
 
