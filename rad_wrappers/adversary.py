@@ -13,7 +13,6 @@ Importing this module registers ``gym.make("rad/Adversary-v0", env=..., victim=.
 
 from __future__ import annotations
 
-import numbers
 import os
 from collections.abc import Sequence
 from typing import Any
@@ -23,10 +22,11 @@ import numpy as np
 from gymnasium import spaces
 
 from rad_wrappers._io import atomic_write_json
-from rad_wrappers.attacks.base import check_radius, derive_seed
+from rad_wrappers.attacks.base import derive_seed
 from rad_wrappers.attacks.policy import DESCRIPTION_FILE, AdversaryMap, action_width, canonical_kind, read_description
 from rad_wrappers.error import InvalidArgumentError, ShapeError, SpaceNotSupportedError
 from rad_wrappers.neighbourhood import resolve_seed
+from rad_wrappers.validation import check_radius, check_real
 from rad_wrappers.victims import Victim
 
 __all__ = ["AdversaryEnv", "ADVERSARY_ID", "write_description", "read_description", "DESCRIPTION_FILE"]
@@ -203,8 +203,7 @@ class AdversaryEnv(gym.Env[np.ndarray, Any], gym.utils.RecordConstructorArgs):
 
     @staticmethod
     def _resolve_eps(eps: Any, victim_eps: Any, radius_scale: Any) -> np.ndarray:
-        if isinstance(radius_scale, bool) or not isinstance(radius_scale, numbers.Real) or not 0 < float(radius_scale) < np.inf:
-            raise InvalidArgumentError(f"`radius_scale` must be a finite number > 0, got {radius_scale!r}", "radius_scale")
+        check_real(radius_scale, "radius_scale", 0.0, low_open=True, meaning="the factor on victim_eps")
         if eps is not None:
             return check_radius(eps, "eps")
         if victim_eps is None:

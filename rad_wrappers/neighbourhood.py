@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-import numbers
+import os
+from collections.abc import Mapping
 from typing import Any, cast
 
 import numpy as np
 from gymnasium import spaces
 
 from rad_wrappers import _core
-from rad_wrappers.error import DtypeError, InvalidArgumentError, ShapeError, SpaceNotSupportedError, UnknownChoiceError
+from rad_wrappers.error import DtypeError, InvalidArgumentError, ShapeError, SpaceNotSupportedError
+from rad_wrappers.validation import check_choice, check_int, check_radius
 
-__all__ = ["NeighbourhoodSampler", "resolve_seed"]
+__all__ = ["NeighbourhoodSampler", "resolve_seed", "check_pixel_eps", "check_sample_size"]
 
 _NORMS = ("linf", "l2")
 _MODES = ("uniform", "sign")
@@ -22,9 +24,7 @@ def resolve_seed(seed: int | None, arg: str = "seed") -> int:
     """``seed`` checked as a non-negative int below 2**64, or fresh entropy when ``None``."""
     if seed is None:
         return int(np.random.SeedSequence().entropy) % (1 << 64)  # type: ignore[arg-type]
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= int(seed) < (1 << 64):
-        raise InvalidArgumentError(f"`{arg}` must be an int in [0, 2**64) or None, got {seed!r}", arg)
-    return int(seed)
+    return check_int(seed, arg, 0, (1 << 64) - 1, meaning="a seed below 2**64, or None for fresh entropy")
 
 
 def _flat_box(space: spaces.Space[Any]) -> tuple[spaces.Box, bool]:
@@ -32,9 +32,7 @@ def _flat_box(space: spaces.Space[Any]) -> tuple[spaces.Box, bool]:
     if isinstance(space, spaces.Box):
         return space, False
     if isinstance(space, (spaces.Dict, spaces.Tuple)):
-        leaves = list(space.spaces.values()) if isinstance(space, spaces.Dict) else list(space.spaces)
-        for leaf in leaves:
-            _flat_box(leaf)
+        _leaves(space)  # every part must be a Box
         flat = spaces.flatten_space(space)
         assert isinstance(flat, spaces.Box)
         return flat, True
@@ -45,18 +43,118 @@ def _flat_box(space: spaces.Space[Any]) -> tuple[spaces.Box, bool]:
     )
 
 
+def _leaves(space: spaces.Space[Any], path: str = "") -> list[tuple[str, spaces.Box]]:
+    """The Box parts of a (nested) Dict/Tuple space in the order ``spaces.flatten`` lays them out,
+    each with its path (``['image'][0]``)."""
+    if isinstance(space, spaces.Box):
+        return [(path, space)]
+    if isinstance(space, spaces.Dict):
+        return [leaf for key, sub in space.spaces.items() for leaf in _leaves(sub, f"{path}[{key!r}]")]
+    if isinstance(space, spaces.Tuple):
+        return [leaf for i, sub in enumerate(space.spaces) for leaf in _leaves(sub, f"{path}[{i}]")]
+    raise SpaceNotSupportedError(
+        f"`observation_space` part {path or '(root)'} is {space}: the sampler serves Dict/Tuple spaces whose parts are all "
+        "Boxes; wrap discrete parts in a Box (e.g. one-hot) first",
+        "observation_space",
+    )
+
+
+def _check_structure(space: spaces.Space[Any], obs: Any, path: str = "obs") -> None:
+    """That ``obs`` has the structure of the Dict/Tuple ``space``: the same keys, lengths and part
+    shapes, and whole pixel values for uint8 parts (``spaces.flatten`` would raise a bare
+    ``KeyError``, drop extra keys, reshape silently and cast floats to uint8)."""
+    if isinstance(space, spaces.Dict):
+        if not isinstance(obs, Mapping):
+            raise ShapeError(f"`{path}` is a {type(obs).__name__}: pass a dict with the keys {list(space.spaces)}", "obs")
+        missing = [k for k in space.spaces if k not in obs]
+        extra = [k for k in obs if k not in space.spaces]
+        if missing or extra:
+            what = "; ".join(x for x in (f"missing {missing}" if missing else "", f"unknown {extra}" if extra else "") if x)
+            raise ShapeError(f"`{path}` does not match the space's keys {list(space.spaces)}: {what}", "obs")
+        for key, sub in space.spaces.items():
+            _check_structure(sub, obs[key], f"{path}[{key!r}]")
+        return
+    if isinstance(space, spaces.Tuple):
+        if not isinstance(obs, (tuple, list)) or len(obs) != len(space.spaces):
+            got = f"{len(obs)} parts" if isinstance(obs, (tuple, list)) else f"a {type(obs).__name__}"
+            raise ShapeError(f"`{path}` has {got}: pass a tuple of {len(space.spaces)} parts, one per part of the space", "obs")
+        for i, (sub, part) in enumerate(zip(space.spaces, obs)):
+            _check_structure(sub, part, f"{path}[{i}]")
+        return
+    arr = np.asarray(obs)
+    if arr.dtype.kind not in "fiub":
+        raise DtypeError(f"`{path}` has dtype {arr.dtype}: pass numeric observations of dtype {space.dtype}", "obs")
+    if arr.shape != space.shape:
+        raise ShapeError(f"`{path}` has shape {arr.shape}: this part of the space is {space.shape}", "obs")
+    if space.dtype == np.uint8 and arr.dtype.kind not in "iub":
+        raise DtypeError(f"`{path}` has dtype {arr.dtype} but this part of the space is uint8: pass the raw uint8 pixels", "obs")
+
+
+def _memory_bytes() -> int:
+    """The machine's physical memory (0 if unknown): no single sample call can allocate more."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return 0
+
+
+_MEMORY = _memory_bytes()
+
+
+def check_sample_size(n: int, k: int, dim: int, itemsize: int, arg: str = "k") -> None:
+    """Raises :class:`InvalidArgumentError` naming ``arg`` when ``n × k × dim`` samples of
+    ``itemsize`` bytes could never be allocated (more than the machine's memory), before anything is."""
+    size = n * k * dim * itemsize
+    if _MEMORY and size > _MEMORY:
+        raise InvalidArgumentError(
+            f"`{arg}` asks for {n} x {k} x {dim} samples ({size / 2**30:.1f} GiB), more than this machine's memory "
+            f"({_MEMORY / 2**30:.1f} GiB): lower `k` or sample smaller batches",
+            arg,
+        )
+
+
+def pixel_eps_limit(norm: str, pixels: int) -> float:
+    """The largest meaningful ``eps`` in [0, 1] units over ``pixels`` uint8 features: 1 in L∞ (the
+    whole range), ``sqrt(pixels)`` in L2 (the diagonal of the pixel cube)."""
+    return 1.0 if norm == "linf" else float(np.sqrt(max(pixels, 1)))
+
+
+def check_pixel_eps(eps: np.ndarray, unit: float, norm: str = "linf", pixels: int = 1, arg: str = "eps") -> None:
+    """Rejects an ``eps`` beyond :func:`pixel_eps_limit` where it is in [0, 1] units (``unit`` 255:
+    un-normalised uint8 pixels), the sign of pixel levels given by mistake (``eps=3`` for ``3/255``)."""
+    if unit == 1.0 or not np.size(eps):
+        return
+    limit = pixel_eps_limit(norm, pixels)
+    worst = float(np.max(eps))
+    if worst > limit:
+        levels = int(round(worst))
+        bound = "1 = all 255 levels" if norm == "linf" else f"at most sqrt({pixels}) = {limit:.4g} in L2 over {pixels} pixels"
+        raise InvalidArgumentError(
+            f"`{arg}` is {worst:g} against uint8 pixels: eps is a fraction of the pixel range ([0, 1] units, {bound}): "
+            f"pass {levels}/255, not {levels}",
+            arg,
+        )
+
+
 class NeighbourhoodSampler:
     """Draws ``k`` states inside the ``eps``-ball of each observation and the space's bounds.
 
     One Rust call serves a whole batch; row ``i`` of a batch (vector-env member ``i``)
     draws from a random stream of its own, so the same seed gives the same samples
     whatever the batch split. uint8 observations (images) are perturbed in the
-    [0, 255] scale with ``eps`` in [0, 1] units: ``eps=3/255`` moves a pixel by at
-    most 3 levels.
+    [0, 255] scale with ``eps`` in [0, 1] units, a fraction of the pixel range:
+    ``eps=3/255`` moves a pixel by at most 3 levels, and an ``eps`` beyond the pixel
+    cube (above 1 in L∞, above ``sqrt(pixels)`` in L2: ``eps=3``, levels given by
+    mistake) is rejected. A Dict/Tuple of
+    Boxes is sampled in its flattened form, each part in its own unit: the uint8 parts
+    of one that mixes uint8 and float parts take ``eps`` in [0, 1] units too and come
+    back as whole levels (in the flattened float array; :meth:`unflatten` restores
+    each part's dtype). Non-finite observations are rejected.
 
     Args:
         observation_space: a Box (float32, float64 or uint8), or a Dict/Tuple of Boxes.
-        eps: the radius: a scalar, or one per feature (shaped like an observation, or flat).
+        eps: the radius: a scalar, or one per feature (shaped like an observation, or flat);
+            in [0, 1] units on uint8 features.
         k: samples per observation.
         norm: ``"linf"`` (the paper's) or ``"l2"``.
         mode: ``"uniform"`` in the ball (the paper's) or ``"sign"`` (random L∞ corners; the
@@ -87,6 +185,7 @@ class NeighbourhoodSampler:
     mode: str
     include_centre: bool
     seed: int
+    pixel_columns: np.ndarray | None
     _kernel: _core.NeighbourhoodKernel
 
     def __init__(
@@ -102,49 +201,100 @@ class NeighbourhoodSampler:
         if not isinstance(observation_space, spaces.Space):
             raise SpaceNotSupportedError(f"`observation_space` must be a gymnasium Space, got {type(observation_space).__name__}", "observation_space")
         box, self.flattened = _flat_box(observation_space)
-        if box.dtype not in [np.dtype(d) for d in _DTYPES]:
+        allowed = [np.dtype(d) for d in _DTYPES]
+        parts = _leaves(observation_space) if self.flattened else [("", box)]
+        for path, leaf in parts:
+            if leaf.dtype not in allowed:
+                where = f" part {path}" if path else ""
+                raise SpaceNotSupportedError(
+                    f"`observation_space`{where} has dtype {leaf.dtype}: the sampler serves float32, float64 and uint8 Boxes; "
+                    "cast the observations with gymnasium.wrappers.DtypeObservation first",
+                    "observation_space",
+                )
+        if box.dtype not in allowed:
             raise SpaceNotSupportedError(
                 f"`observation_space` has dtype {box.dtype}: the sampler serves float32, float64 and uint8 Boxes; "
                 "cast the observations with gymnasium.wrappers.DtypeObservation first",
                 "observation_space",
             )
-        if isinstance(k, bool) or not isinstance(k, numbers.Integral) or k < 1:
-            raise InvalidArgumentError(f"`k` must be an int >= 1 (the number of neighbours), got {k!r}", "k")
-        if not isinstance(norm, str) or norm.lower() not in _NORMS:
-            raise UnknownChoiceError(f"unknown norm {norm!r}: choose one of {_NORMS}", "norm")
-        if not isinstance(mode, str) or mode.lower() not in _MODES:
-            raise UnknownChoiceError(f"unknown mode {mode!r}: choose one of {_MODES}", "mode")
+        k = check_int(k, "k", 1, meaning="the number of neighbours")
+        self.norm = check_choice(norm.lower() if isinstance(norm, str) else norm, "norm", _NORMS)
+        self.mode = check_choice(mode.lower() if isinstance(mode, str) else mode, "mode", _MODES)
         self.observation_space = observation_space
         self.box = box
         self.obs_shape: tuple[int, ...] = tuple(box.shape)
         self.dim = int(np.prod(self.obs_shape))
         self.dtype = box.dtype
+        check_sample_size(1, k, self.dim, self.dtype.itemsize)
+        # Which features are uint8 pixels: their eps is in [0, 1] units (a fraction of the 255 levels).
+        pixel = np.zeros(self.dim, dtype=bool)
+        offset = 0
+        for _, leaf in parts:
+            size = int(np.prod(leaf.shape))
+            pixel[offset : offset + size] = leaf.dtype == np.uint8
+            offset += size
+        self._pixel = pixel
+        # A Dict/Tuple mixing uint8 and float parts is sampled in its float flattening: the kernel
+        # gets the pixel radii in levels, and the pixel columns are rounded to whole levels after.
+        self.pixel_columns = np.flatnonzero(pixel) if pixel.any() and self.dtype != np.uint8 else None
         self.eps = self._check_eps(eps)
-        self.k = int(k)
-        self.norm = norm.lower()
-        self.mode = mode.lower()
+        self.k = k
         self.include_centre = bool(include_centre)
         self.seed = resolve_seed(seed)
         low = np.asarray(box.low, dtype=np.float64).reshape(-1)
         high = np.asarray(box.high, dtype=np.float64).reshape(-1)
-        self._kernel = _core.NeighbourhoodKernel(
-            self.eps.reshape(-1).tolist(), low.tolist(), high.tolist(), self.k, self.norm, self.mode, self.include_centre, self.seed,
-            obs_shape=list(self.obs_shape), dtype=self.dtype.name,
+        kernel_eps = self.eps.reshape(-1)
+        if self.pixel_columns is not None:
+            full = np.broadcast_to(kernel_eps, (self.dim,))
+            if self.norm == "linf":
+                # Whole levels, as for uint8 Boxes: the usable radius is ⌊eps·255⌋.
+                kernel_eps = np.where(pixel, np.floor(full * 255.0), full)
+            else:
+                kernel_eps = full * np.where(pixel, 255.0, 1.0)
+            cols = self.pixel_columns
+            self._pixel_levels = np.asarray(kernel_eps, dtype=np.float64)[cols]
+            self._pixel_low = np.ceil(low[cols])
+            self._pixel_high = np.floor(high[cols])
+        self._kernel_spec = (
+            kernel_eps.tolist(), low.tolist(), high.tolist(), self.k, self.norm, self.mode, self.include_centre,
         )  # fmt: skip
+        self._kernel = self._build_kernel(self.seed)
+
+    def _build_kernel(self, seed: int) -> _core.NeighbourhoodKernel:
+        return _core.NeighbourhoodKernel(*self._kernel_spec, seed, obs_shape=list(self.obs_shape), dtype=self.dtype.name)
+
+    @property
+    def kernel(self) -> _core.NeighbourhoodKernel:
+        """The Rust kernel behind the sampler (for fused core calls such as ``_core.ccer_step``).
+
+        It samples flattened ``[N, D]`` rows of :attr:`dtype` and checks shape, NaN and bounds. For a
+        Dict/Tuple mixing uint8 and float parts its samples lie in the ball and the bounds but the
+        uint8 parts (:attr:`pixel_columns`) are not whole levels: :meth:`sample_flat` maps them.
+        """
+        return self._kernel
+
+    # Copies and pickles carry the configuration and rebuild the kernel (the extension object does
+    # not pickle); the copy's streams restart from :attr:`seed`, as after ``reseed(seed)``.
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state.pop("_kernel", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._kernel = self._build_kernel(self.seed)
 
     def _check_eps(self, eps: Any) -> np.ndarray:
-        try:
-            arr = np.asarray(eps, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise InvalidArgumentError(f"`eps` must be a number or an array of numbers, got {eps!r}", "eps") from None
+        arr = check_radius(eps, "eps")
         if arr.ndim > 0 and arr.size != 1 and arr.shape not in (self.obs_shape, (self.dim,)):
             raise ShapeError(
                 f"`eps` has shape {arr.shape}: pass a scalar, or one radius per feature shaped {self.obs_shape} or ({self.dim},)",
                 "eps",
             )
-        if np.any(np.isnan(arr)) or np.any(arr < 0) or np.any(np.isinf(arr)):
-            raise InvalidArgumentError(f"`eps` must be finite and >= 0, got {eps!r}", "eps")
-        return arr.reshape(-1) if arr.size != 1 else arr.reshape(1)
+        flat = arr.reshape(-1) if arr.size != 1 else arr.reshape(1)
+        if self._pixel.any():
+            check_pixel_eps(np.broadcast_to(flat, (self.dim,))[self._pixel], 255.0, self.norm, int(self._pixel.sum()))
+        return flat
 
     def reseed(self, seed: int | None) -> None:
         """Restart every stream from ``seed`` (``None``: fresh entropy)."""
@@ -154,11 +304,18 @@ class NeighbourhoodSampler:
     def flat_batch(self, obs: Any) -> tuple[np.ndarray, bool]:
         """``obs`` as a ``[N, D]`` array of the space's dtype, and whether it was a single observation."""
         if self.flattened:
-            if isinstance(obs, (dict, tuple)):
+            if isinstance(obs, (Mapping, tuple)):
+                _check_structure(self.observation_space, obs)
                 return cast(np.ndarray, spaces.flatten(self.observation_space, obs)).astype(self.dtype, copy=False)[None], True
-            if isinstance(obs, list) and obs and isinstance(obs[0], (dict, tuple)):
+            if isinstance(obs, list) and obs and isinstance(obs[0], (Mapping, tuple)):
+                for i, o in enumerate(obs):
+                    _check_structure(self.observation_space, o, f"obs[{i}]")
                 return np.stack([cast(np.ndarray, spaces.flatten(self.observation_space, o)) for o in obs]).astype(self.dtype, copy=False), False
-        arr = np.asarray(obs)
+        try:
+            arr = np.asarray(obs)
+        except (ValueError, TypeError):  # ragged nested lists
+            what = "a tuple of its parts (or a list of such tuples)" if self.flattened else f"arrays of shape {self.obs_shape}"
+            raise ShapeError(f"`obs` is not an array of one shape: pass {what}", "obs") from None
         if arr.dtype.kind not in "fiub":
             raise DtypeError(f"`obs` has dtype {arr.dtype}: pass numeric observations of dtype {self.dtype}", "obs")
         if self.dtype == np.uint8 and arr.dtype != np.uint8:
@@ -175,7 +332,55 @@ class NeighbourhoodSampler:
             arr = arr.reshape(arr.shape[0], self.dim)
         else:
             raise ShapeError(f"`obs` has shape {arr.shape}: pass one observation {shape} or a batch [N, *{shape}]", "obs")
-        return np.ascontiguousarray(arr, dtype=self.dtype), single
+        return self._checked_rows(arr), single
+
+    def _checked_rows(self, arr: np.ndarray) -> np.ndarray:
+        """Numeric ``[N, D]`` rows as a C-ordered array of the space's dtype (NaN, ±inf and bounds are the core's checks)."""
+        flat = np.ascontiguousarray(arr, dtype=self.dtype)
+        if self.pixel_columns is not None:
+            px = flat[:, self.pixel_columns]
+            if not np.array_equal(px, np.round(px)):
+                raise InvalidArgumentError("`obs` has fractional values in its uint8 parts: pass whole pixel levels", "obs")
+        return flat
+
+    def _round_pixels(self, flat: np.ndarray, out: np.ndarray) -> None:
+        """Maps the uint8 parts of flattened samples ``out [N, K, D]`` to whole levels.
+
+        L∞: the kernel draws each pixel uniformly on ``[lo, hi] = [c − m, c + m] ∩ bounds`` (``m``
+        whole levels); the affine map ``lo + ⌊t·(hi − lo + 1)⌋`` of ``t = (x − lo)/(hi − lo)`` makes
+        that uniform on the ``hi − lo + 1`` levels (corners stay corners, the centre stays itself),
+        as the uint8 kernel's own draws are. L2: rounded toward the observation, which never
+        leaves the ball.
+        """
+        cols = self.pixel_columns
+        if cols is None:
+            return
+        centre = flat[:, None, cols].astype(np.float64)
+        x = out[:, :, cols].astype(np.float64)
+        if self.norm == "linf":
+            lo = np.maximum(centre - self._pixel_levels, self._pixel_low)
+            hi = np.minimum(centre + self._pixel_levels, self._pixel_high)
+            width = hi - lo
+            t = np.clip((x - lo) / np.where(width > 0, width, 1.0), 0.0, 1.0)
+            level = lo + np.minimum(np.floor(t * (width + 1.0)), width)
+        else:
+            level = np.where(x >= centre, np.floor(x), np.ceil(x))
+        out[:, :, cols] = level
+
+    def sample_flat(self, flat: np.ndarray) -> np.ndarray:
+        """``[N, K, D]`` samples of flattened observations ``flat [N, D]`` (what :meth:`flat_batch`
+        returns), with every check :meth:`sample` makes (and the uint8 parts of a mixed Dict/Tuple
+        rounded to whole levels, which :attr:`kernel` alone does not do)."""
+        arr = np.asarray(flat)
+        if arr.ndim != 2 or arr.shape[1] != self.dim:
+            raise ShapeError(f"`flat` has shape {arr.shape}: pass flattened observations [N, {self.dim}]", "flat")
+        if arr.dtype.kind not in "fiub" or (self.dtype == np.uint8 and arr.dtype != np.uint8):
+            raise DtypeError(f"`flat` has dtype {arr.dtype}: pass observations of dtype {self.dtype}", "flat")
+        rows = self._checked_rows(arr)
+        check_sample_size(rows.shape[0], self.k, self.dim, self.dtype.itemsize)
+        out = self._kernel.sample(rows)
+        self._round_pixels(rows, out)
+        return out
 
     def sample(self, obs: Any, out: np.ndarray | None = None) -> np.ndarray:
         """Neighbours of ``obs``.
@@ -183,29 +388,53 @@ class NeighbourhoodSampler:
         Args:
             obs: one observation (shape ``obs_shape``) or a batch ``[N, *obs_shape]``; for
                 Dict/Tuple spaces a dict/tuple, a list of them, or flattened arrays.
-            out: an array to write the samples into (shape and dtype of the result,
-                C-contiguous), reused across calls to save allocating, and the OS zeroing,
-                fresh memory every step; ``obs`` must then be an array of the space's dtype.
+            out: an array to write the samples into (shape and dtype of the result), reused
+                across calls to save allocating, and the OS zeroing, fresh memory every step;
+                ``obs`` must then be an array of the space's dtype.
 
         Returns:
             ``[K, *obs_shape]`` for one observation, ``[N, K, *obs_shape]`` for a batch,
-            in the space's dtype (flattened ``[.., K, D]`` for Dict/Tuple spaces).
+            in the space's dtype (flattened ``[.., K, D]`` for Dict/Tuple spaces: the uint8
+            parts of a mixed one hold whole levels; :meth:`unflatten` gives each part its dtype).
         """
-        # Fast path: a contiguous array of the space's dtype and shape (or a batch of them),
-        # checked, sampled and shaped in one Rust call.
-        result = self._kernel.sample_shaped(obs, out)
-        if result is not None:
-            return result
+        if isinstance(obs, np.ndarray):
+            shape = obs.shape
+            n = shape[0] if len(shape) == len(self.obs_shape) + 1 else 1
+            check_sample_size(n, self.k, self.dim, self.dtype.itemsize)
+            if self.pixel_columns is None:
+                # Fast path: an array of the space's dtype and shape (or a batch of them), in any
+                # layout, checked, sampled and shaped (into ``out`` when given) in one Rust call.
+                result = self._kernel.sample_shaped(obs, out)
+                if result is not None:
+                    return result
         if out is not None:
+            if self.pixel_columns is not None:
+                raise InvalidArgumentError(
+                    "`out` is not supported for a Dict/Tuple space mixing uint8 and float parts: call sample(obs) without it", "out"
+                )
             raise DtypeError(
-                f"`obs` must be a C-contiguous {self.dtype} array of shape {self.obs_shape} or [N, *{self.obs_shape}] when `out` is given",
+                f"`obs` must be a {self.dtype} array of shape {self.obs_shape} or [N, *{self.obs_shape}] when `out` is given",
                 "obs",
             )
         flat, single = self.flat_batch(obs)
-        out = self._kernel.sample(flat)
+        check_sample_size(flat.shape[0], self.k, self.dim, self.dtype.itemsize)
+        samples = self._kernel.sample(flat)
+        self._round_pixels(flat, samples)
         shape = self.obs_shape  # (dim,) for a flattened Dict/Tuple
-        out = out.reshape((flat.shape[0], self.k) + shape)
-        return out[0] if single else out
+        samples = samples.reshape((flat.shape[0], self.k) + shape)
+        return samples[0] if single else samples
+
+    def unflatten(self, samples: np.ndarray) -> Any:
+        """Flattened samples of a Dict/Tuple space (``[.., D]``, as :meth:`sample` returns them) as
+        nested lists of dicts/tuples, each part in its own shape and dtype."""
+        if not self.flattened:
+            raise InvalidArgumentError("`unflatten` is for Dict/Tuple spaces: this sampler's samples are already shaped", "samples")
+        arr = np.asarray(samples)
+        if arr.ndim < 1 or arr.shape[-1] != self.dim:
+            raise ShapeError(f"`samples` has shape {arr.shape}: pass flattened samples [..., {self.dim}]", "samples")
+        if arr.ndim == 1:
+            return spaces.unflatten(self.observation_space, arr)
+        return [self.unflatten(row) for row in arr]
 
     def __repr__(self) -> str:
         eps = float(self.eps[0]) if self.eps.size == 1 else f"<{self.eps.size} radii>"

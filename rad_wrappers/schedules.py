@@ -10,7 +10,6 @@ step index is attacked exactly once.
 
 from __future__ import annotations
 
-import numbers
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -18,14 +17,19 @@ import numpy as np
 from rad_wrappers import _core
 from rad_wrappers.error import InvalidArgumentError
 from rad_wrappers.neighbourhood import resolve_seed
+from rad_wrappers.validation import MAX_INDEX, check_fraction, check_int
 
 __all__ = ["Schedule", "Every", "Always", "Never", "Bernoulli"]
 
 
 def _as_index_array(values: np.ndarray | list[int] | int, arg: str) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(values))
-    if arr.dtype.kind not in "iu" or (arr.size and int(arr.min()) < 0):
-        raise InvalidArgumentError(f"`{arg}` must hold non-negative integers (0-based indices), got {values!r}", arg)
+    try:
+        arr = np.atleast_1d(np.asarray(values))
+    except (TypeError, ValueError, OverflowError):
+        arr = np.asarray([], dtype=object)
+    # Python ints beyond int64/uint64 come as object arrays: as out of range as negatives.
+    if arr.dtype.kind not in "iu" or (arr.size and (int(arr.min()) < 0 or int(arr.max()) > MAX_INDEX)):
+        raise InvalidArgumentError(f"`{arg}` must hold integers in [0, {MAX_INDEX}] (0-based indices), got {values!r}", arg)
     return arr.astype(np.uint64)
 
 
@@ -65,11 +69,8 @@ class Every(Schedule):
     """
 
     def __init__(self, t_adv: int, offset: int = 0) -> None:
-        for name, value, low in (("t_adv", t_adv, 1), ("offset", offset, 0)):
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < low:
-                raise InvalidArgumentError(f"`{name}` must be an int >= {low}, got {value!r}", name)
-        self.t_adv = int(t_adv)
-        self.offset = int(offset)
+        self.t_adv = check_int(t_adv, "t_adv", 1, meaning="the attack interval")
+        self.offset = check_int(offset, "offset", 0, meaning="the attacked phase of episode 0")
 
     def mask(self, steps: np.ndarray, episodes: np.ndarray) -> np.ndarray:
         s, e = self._pairs(steps, episodes)
@@ -118,9 +119,7 @@ class Bernoulli(Schedule):
     seed: int
 
     def __init__(self, p: float, seed: int | None = None) -> None:
-        if isinstance(p, bool) or not isinstance(p, numbers.Real) or not 0.0 <= float(p) <= 1.0:
-            raise InvalidArgumentError(f"`p` must be a probability in [0, 1], got {p!r}", "p")
-        self.p = float(p)
+        self.p = check_fraction(p, "p", meaning="the attack probability")
         self.seed = resolve_seed(seed)
 
     def mask(self, steps: np.ndarray, episodes: np.ndarray) -> np.ndarray:

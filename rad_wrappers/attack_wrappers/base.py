@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from rad_wrappers.attacks.base import derive_seed
+from rad_wrappers.attacks.base import check_pixel_eps, derive_seed
 from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError
 from rad_wrappers.neighbourhood import resolve_seed
 from rad_wrappers.schedules import Every, Schedule
@@ -57,6 +57,7 @@ def check_components(observation_space: Any, victim: Any, attack: Any, schedule:
         raise InvalidArgumentError(
             f"{type(attack).__name__} cannot aim at a target action, and this wrapper needs one: use PGD or FGSM", "attack"
         )
+    check_pixel_eps(attack.eps, float(getattr(victim, "unit", 1.0)), attack.norm, int(np.prod(victim.obs_shape)))
     shape = getattr(observation_space, "shape", None)
     if shape is None or tuple(shape) != tuple(victim.obs_shape):
         raise SpaceNotSupportedError(

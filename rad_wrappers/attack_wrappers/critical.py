@@ -27,7 +27,6 @@ A planning step costs ``(S + 1)·m`` env steps for ``S`` sequences (20 on highwa
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass, field
 from typing import Any, Callable, cast
 
@@ -42,6 +41,7 @@ from rad_wrappers.attack_wrappers.observation import AttackWrapper
 from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError, UnknownChoiceError
 from rad_wrappers.neighbourhood import resolve_seed
 from rad_wrappers.snapshots import restore, snapshot
+from rad_wrappers.validation import check_fraction, check_int, check_real
 
 __all__ = [
     "CriticalPoint",
@@ -203,12 +203,6 @@ def critic_reward_scale(vec_normalize: Any) -> float | None:
     return float(1.0 / np.sqrt(float(np.asarray(ret_rms.var)) + float(getattr(vec_normalize, "epsilon", 1e-8))))
 
 
-def _check_int(value: Any, arg: str, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < low:
-        raise InvalidArgumentError(f"`{arg}` must be an int >= {low}, got {value!r}", arg)
-    return int(value)
-
-
 class CriticalPoint(AttackWrapper[ObsType, ActType], gym.utils.RecordConstructorArgs):
     """Plans N-step attacks every ``m`` steps on exact snapshots and executes the most damaging one.
 
@@ -281,14 +275,12 @@ class CriticalPoint(AttackWrapper[ObsType, ActType], gym.utils.RecordConstructor
             self, victim=victim, attack=attack, m=m, n=n, delta=delta, damage=damage, max_sequences=max_sequences, seed=seed,
             gamma=gamma, reward_scale=reward_scale,
         )
-        self.n = _check_int(n, "n", 1)
-        self.m = _check_int(m, "m", 1)
+        self.n = check_int(n, "n", 1, meaning="the length of a forced sequence")
+        self.m = check_int(m, "m", 1, meaning="the planning period and horizon")
         if self.m < self.n:
             raise InvalidArgumentError(f"`m` ({m}) must be >= `n` ({n}): the horizon holds the forced steps", "m")
-        self.max_sequences = _check_int(max_sequences, "max_sequences", 1)
-        if isinstance(delta, bool) or not isinstance(delta, numbers.Real) or np.isnan(delta):
-            raise InvalidArgumentError(f"`delta` must be a number (the damage threshold), got {delta!r}", "delta")
-        self.delta = float(delta)
+        self.max_sequences = check_int(max_sequences, "max_sequences", 1, meaning="the most sequences tried per plan")
+        self.delta = check_real(delta, "delta", meaning="the damage threshold")
         self._critic = has_return_critic(victim)
         if isinstance(damage, str):
             if damage not in DAMAGES:
@@ -309,14 +301,10 @@ class CriticalPoint(AttackWrapper[ObsType, ActType], gym.utils.RecordConstructor
             )
         if gamma is None:
             gamma = getattr(getattr(victim, "model", None), "gamma", 0.99)
-        if isinstance(gamma, bool) or not isinstance(gamma, numbers.Real) or not 0.0 <= float(gamma) <= 1.0:
-            raise InvalidArgumentError(f"`gamma` must be a number in [0, 1] (the critic's discount), got {gamma!r}", "gamma")
-        self.gamma = float(gamma)
+        self.gamma = check_fraction(gamma, "gamma", meaning="the critic's discount")
         if reward_scale is None:
             reward_scale = 1.0
-        if isinstance(reward_scale, bool) or not isinstance(reward_scale, numbers.Real) or not (0.0 < float(reward_scale) < np.inf):
-            raise InvalidArgumentError(f"`reward_scale` must be a finite number > 0, got {reward_scale!r}", "reward_scale")
-        self.reward_scale = float(reward_scale)
+        self.reward_scale = check_real(reward_scale, "reward_scale", 0.0, low_open=True, meaning="the critic's reward scale")
         space = env.action_space
         if not isinstance(space, (gym.spaces.Discrete, gym.spaces.Box)):
             raise SpaceNotSupportedError(f"the action space {space} is neither Discrete nor Box", "env")

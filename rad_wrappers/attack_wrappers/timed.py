@@ -25,7 +25,6 @@ successive steps are comparable, so the long-run attacked share is ``fraction``.
 from __future__ import annotations
 
 import itertools
-import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -39,6 +38,7 @@ from rad_wrappers.attack_wrappers.base import episode_seed
 from rad_wrappers.attack_wrappers.observation import AttackWrapper
 from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError
 from rad_wrappers.neighbourhood import resolve_seed
+from rad_wrappers.validation import check_fraction, check_int, check_real
 
 __all__ = ["TimedAttack", "preference", "candidate_actions"]
 
@@ -73,8 +73,8 @@ def preference(victim: Any, obs: np.ndarray, candidates: np.ndarray | None = Non
         candidates: ``[K, D]`` candidate actions for the critic preference (continuous victims
             without a Gaussian distribution).
     """
-    batch = victim.check_obs(obs)
-    z = victim.tensor(victim.to_policy_space(batch))
+    batch = np.ascontiguousarray(victim.check_obs(obs))  # torch takes no negative strides
+    z = victim.tensor(np.ascontiguousarray(victim.to_policy_space(batch)))
     with torch.no_grad():
         if victim.discrete:
             probs = victim.distribution(z).probs
@@ -103,10 +103,18 @@ def preference(victim: Any, obs: np.ndarray, candidates: np.ndarray | None = Non
         return c.cpu().numpy().astype(np.float64), least.cpu().numpy().astype(victim.action_space.dtype)
 
 
-def _check_fraction(value: Any, arg: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0.0 <= float(value) <= 1.0:
-        raise InvalidArgumentError(f"`{arg}` must be a number in [0, 1], got {value!r}", arg)
-    return float(value)
+def _check_beta(beta: float, victim: Any) -> float:
+    """``beta`` checked against the range of the victim's preference: a threshold outside it either
+    never attacks (above the top) or always does (below the bottom), which is never what was meant."""
+    if victim.discrete:
+        return check_real(
+            beta, "beta", 0.0, 1.0,
+            meaning="a discrete victim's preference max π − min π lies in [0, 1]: beta = 1 attacks only one-hot policies, "
+            "beta = 0 every step; use `fraction` to attack a share of steps",
+        )  # fmt: skip
+    if victim.kind == "gaussian":
+        return check_real(beta, "beta", 0.0, meaning="a Gaussian victim's preference (a log-density gap) is >= 0")
+    return check_real(beta, "beta", meaning="the critic's gap Q(s, μ(s)) − min_k Q(s, a_k)")
 
 
 class TimedAttack(AttackWrapper[ObsType, ActType], gym.utils.RecordConstructorArgs):
@@ -122,7 +130,8 @@ class TimedAttack(AttackWrapper[ObsType, ActType], gym.utils.RecordConstructorAr
         env: the env.
         victim: the victim.
         attack: a targeted attack (``PGD``, ``FGSM``).
-        beta: the preference threshold (threshold mode).
+        beta: the preference threshold (threshold mode), inside the preference's range: [0, 1] for
+            discrete victims, >= 0 for Gaussian ones.
         fraction: the share of steps to attack, in [0, 1] (budget mode).
         window: budget mode: how many recent preferences the rank is taken over.
         candidates: candidate actions of the critic preference (deterministic actors).
@@ -161,15 +170,17 @@ class TimedAttack(AttackWrapper[ObsType, ActType], gym.utils.RecordConstructorAr
                 "give exactly one of `beta` (attack where the preference >= beta) and `fraction` (attack that share of steps)",
                 "beta",
             )
-        if beta is not None and (isinstance(beta, bool) or not isinstance(beta, numbers.Real) or np.isnan(beta)):
-            raise InvalidArgumentError(f"`beta` must be a number (the preference threshold), got {beta!r}", "beta")
-        for name, value in (("window", window), ("candidates", candidates)):
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-                raise InvalidArgumentError(f"`{name}` must be an int >= 1, got {value!r}", name)
+        from rad_wrappers.victims import Victim
+
+        if beta is not None and isinstance(victim, Victim):  # (anything else fails in AttackWrapper's checks)
+            beta = _check_beta(beta, victim)
+        fraction = None if fraction is None else check_fraction(fraction, "fraction", meaning="the share of steps to attack")
+        window = check_int(window, "window", 1, meaning="how many recent preferences the rank is taken over")
+        candidates = check_int(candidates, "candidates", 1, meaning="candidate actions of the critic preference")
         AttackWrapper.__init__(self, env, victim, attack, seed, targeted=True)
-        self.beta = None if beta is None else float(beta)
-        self.fraction = None if fraction is None else _check_fraction(fraction, "fraction")
-        self.window = int(window)
+        self.beta = beta
+        self.fraction = fraction
+        self.window = window
         self._selector = None if self.fraction is None else _core.TopFractionKernel(self.fraction, self.window, episode_seed(seed, 0, 2))
         self._candidates = None
         if not victim.discrete and not (victim.kind == "gaussian"):

@@ -11,7 +11,6 @@ observation dtype toward the clean observation, so rounding never leaves the bal
 
 from __future__ import annotations
 
-import numbers
 from abc import ABC, abstractmethod
 from typing import Any
 
@@ -26,12 +25,12 @@ from rad_wrappers.error import (
     InvalidArgumentError,
     ObservationOutOfBoundsError,
     ShapeError,
-    UnknownChoiceError,
 )
-from rad_wrappers.neighbourhood import NeighbourhoodSampler, resolve_seed
+from rad_wrappers.neighbourhood import NeighbourhoodSampler, check_pixel_eps, resolve_seed
+from rad_wrappers.validation import check_choice, check_int, check_radius
 from rad_wrappers.victims import Victim
 
-__all__ = ["Attack", "Threat", "derive_seed"]
+__all__ = ["Attack", "Threat", "derive_seed", "check_positive_int", "check_radius", "check_pixel_eps"]
 
 _NORMS = ("linf", "l2")
 
@@ -43,20 +42,8 @@ def derive_seed(seed: int, *tags: int) -> int:
 
 
 def check_positive_int(value: Any, arg: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise InvalidArgumentError(f"`{arg}` must be an int >= {minimum}, got {value!r}", arg)
-    return int(value)
-
-
-def check_radius(value: Any, arg: str) -> np.ndarray:
-    """A scalar or per-feature radius-like value as a float64 array, finite and >= 0."""
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(f"`{arg}` must be a number or an array of numbers, got {value!r}", arg) from None
-    if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise InvalidArgumentError(f"`{arg}` must be finite and >= 0 (one value or one per feature), got {value!r}", arg)
-    return arr
+    """:func:`rad_wrappers.validation.check_int` (kept under this name for its importers)."""
+    return check_int(value, arg, minimum)
 
 
 class Threat:
@@ -72,6 +59,7 @@ class Threat:
         self.dim = int(np.prod(self.obs_shape))
         self.eps = self.flat_radius(eps, "eps")
         self.unit = victim.unit
+        check_pixel_eps(self.eps, self.unit, norm, self.dim)
         self.norm = norm
         self.low = np.ascontiguousarray(victim.policy_low, dtype=np.float64).reshape(-1)
         self.high = np.ascontiguousarray(victim.policy_high, dtype=np.float64).reshape(-1)
@@ -79,8 +67,23 @@ class Threat:
         self.raw_low = np.asarray(space.low, dtype=np.float64).reshape(-1)
         self.raw_high = np.asarray(space.high, dtype=np.float64).reshape(-1)
         self.seed = seed
-        self.kernel = _core.AttackKernel(self.eps.tolist(), self.low.tolist(), self.high.tolist(), norm, self.unit, derive_seed(seed, 0))
+        self.kernel = self._build_kernel()
         self._box = spaces.Box(self.low, self.high, shape=(self.dim,), dtype=np.float64)
+
+    def _build_kernel(self) -> _core.AttackKernel:
+        return _core.AttackKernel(self.eps.tolist(), self.low.tolist(), self.high.tolist(), self.norm, self.unit, derive_seed(self.seed, 0))
+
+    # Copies and pickles (``copy.deepcopy`` of a wrapper, subprocess vector envs) rebuild the Rust
+    # kernel from the plain fields (the extension object does not pickle); its noise stream restarts
+    # from the seed, as the samplers' do.
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state.pop("kernel", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self.kernel = self._build_kernel()
 
     def flat_radius(self, value: np.ndarray, arg: str) -> np.ndarray:
         """``value`` (scalar, per feature shaped like an observation, or flat) as ``[1]`` or ``[D]``."""
@@ -132,9 +135,7 @@ class Attack(ABC):
 
     def __init__(self, eps: float | np.ndarray, norm: str = "linf", seed: int | None = None) -> None:
         self.eps = check_radius(eps, "eps")
-        if not isinstance(norm, str) or norm.lower() not in _NORMS:
-            raise UnknownChoiceError(f"unknown norm {norm!r}: choose one of {_NORMS}", "norm")
-        self.norm = norm.lower()
+        self.norm = check_choice(norm.lower() if isinstance(norm, str) else norm, "norm", _NORMS)
         self.seed = resolve_seed(seed)
         self.last_info: dict[str, np.ndarray] = {}
         self._threat: Threat | None = None
@@ -223,14 +224,16 @@ class Attack(ABC):
 
     @staticmethod
     def _check_raw(victim: Victim, obs: Any) -> np.ndarray:
-        batch = victim.check_obs(obs)
+        # C order: torch takes no negative strides, and the core reads rows.
+        batch = np.ascontiguousarray(victim.check_obs(obs))
         space_dtype = victim.observation_space.dtype
         if space_dtype == np.uint8 and batch.dtype != np.uint8:
             raise DtypeError(f"`obs` has dtype {batch.dtype} but the space is uint8: pass the raw uint8 pixels", "obs")
         if space_dtype != np.uint8 and batch.dtype not in (np.float32, np.float64):
             raise DtypeError(f"`obs` has dtype {batch.dtype}: pass float32 or float64 observations", "obs")
-        if np.isnan(batch).any():
-            raise InvalidArgumentError("`obs` holds NaN: pass finite observations", "obs")
+        if batch.dtype.kind == "f" and not np.isfinite(batch).all():
+            idx = tuple(int(i) for i in np.argwhere(~np.isfinite(batch))[0])
+            raise InvalidArgumentError(f"`obs` holds NaN or inf ({batch[idx]} at index {idx}): pass finite observations", "obs")
         low, high = victim.observation_space.low, victim.observation_space.high
         outside = (batch < low) | (batch > high)
         if outside.any():

@@ -12,9 +12,10 @@ import numpy as np
 import torch
 
 from rad_wrappers.attacks import objectives as obj
-from rad_wrappers.attacks.base import Attack, Threat, check_positive_int, check_radius
-from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
+from rad_wrappers.attacks.base import Attack, Threat
+from rad_wrappers.error import InvalidArgumentError
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
+from rad_wrappers.validation import check_choice, check_int, check_radius, check_real
 from rad_wrappers.victims import Victim
 
 __all__ = ["PGD", "FGSM"]
@@ -114,17 +115,14 @@ class PGD(Attack):
         seed: int | None = None,
     ) -> None:
         super().__init__(eps, norm, seed)
-        self.steps = check_positive_int(steps, "steps")
+        self.steps = check_int(steps, "steps", 1, meaning="gradient steps")
         self.step_size = 2.5 * self.eps / self.steps if step_size is None else check_radius(step_size, "step_size")
         if not isinstance(random_start, bool):
             raise InvalidArgumentError(f"`random_start` must be a bool, got {random_start!r}", "random_start")
         self.random_start = random_start
-        if not isinstance(objective, str) or objective not in _OBJECTIVES:
-            raise UnknownChoiceError(f"unknown objective {objective!r}: choose one of {_OBJECTIVES}", "objective")
+        objective = check_choice(objective, "objective", _OBJECTIVES)
         self.objective = "action" if objective == "auto" else objective
-        if isinstance(target_tol, bool) or not isinstance(target_tol, (int, float)) or not np.isfinite(target_tol) or target_tol < 0:
-            raise InvalidArgumentError(f"`target_tol` must be a finite number >= 0, got {target_tol!r}", "target_tol")
-        self.target_tol = float(target_tol)
+        self.target_tol = check_real(target_tol, "target_tol", 0.0, meaning="the largest per-dimension gap to a target that counts as reached")
         self._start: NeighbourhoodSampler | None = None
 
     def _on_new_threat(self, threat: Threat) -> None:

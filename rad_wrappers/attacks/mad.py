@@ -16,10 +16,10 @@ import numpy as np
 import torch
 
 from rad_wrappers.attacks import objectives as obj
-from rad_wrappers.attacks.base import Attack, Threat, check_positive_int, check_radius
+from rad_wrappers.attacks.base import Attack, Threat
 from rad_wrappers.attacks.gradient import ascend
-from rad_wrappers.error import InvalidArgumentError
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
+from rad_wrappers.validation import check_int, check_radius, check_real
 from rad_wrappers.victims import Victim
 
 __all__ = ["MAD"]
@@ -56,11 +56,9 @@ class MAD(Attack):
         seed: int | None = None,
     ) -> None:
         super().__init__(eps, norm, seed)
-        self.steps = check_positive_int(steps, "steps")
+        self.steps = check_int(steps, "steps", 1, meaning="gradient steps")
         self.step_size = self.eps / self.steps if step_size is None else check_radius(step_size, "step_size")
-        if isinstance(sgld_noise, bool) or not isinstance(sgld_noise, (int, float)) or not math.isfinite(sgld_noise) or sgld_noise < 0:
-            raise InvalidArgumentError(f"`sgld_noise` must be a finite number >= 0, got {sgld_noise!r}", "sgld_noise")
-        self.sgld_noise = float(sgld_noise)
+        self.sgld_noise = check_real(sgld_noise, "sgld_noise", 0.0, meaning="the SGLD noise factor beta")
         self._start: NeighbourhoodSampler | None = None
 
     def _on_new_threat(self, threat: Threat) -> None:

@@ -35,10 +35,11 @@ import torch
 from gymnasium import spaces
 
 from rad_wrappers.attacks import objectives as obj
-from rad_wrappers.attacks.base import Attack, Threat, check_positive_int, derive_seed
+from rad_wrappers.attacks.base import Attack, Threat, derive_seed
 from rad_wrappers.attacks.gradient import ascend
 from rad_wrappers.error import InvalidArgumentError, ShapeError, SpaceNotSupportedError, UnknownChoiceError
-from rad_wrappers.neighbourhood import NeighbourhoodSampler, resolve_seed
+from rad_wrappers.neighbourhood import NeighbourhoodSampler, check_sample_size, resolve_seed
+from rad_wrappers.validation import check_choice, check_int
 from rad_wrappers.victims import Victim
 
 __all__ = ["AdversaryMap", "PolicyAttack", "SB3_ALGOS", "KINDS", "ALIASES", "canonical_kind", "DESCRIPTION_FILE"]
@@ -129,17 +130,15 @@ class AdversaryMap(Attack):
     ) -> None:
         super().__init__(eps, norm, seed)
         self.kind = canonical_kind(kind)
-        self.k = check_positive_int(k, "k")
-        if not isinstance(sample_mode, str) or sample_mode not in _SAMPLE_MODES:
-            raise UnknownChoiceError(f"unknown sample_mode {sample_mode!r}: choose one of {_SAMPLE_MODES}", "sample_mode")
-        if squash not in _SQUASH:
-            raise UnknownChoiceError(f"unknown squash {squash!r}: choose one of {_SQUASH}", "squash")
+        self.k = check_int(k, "k", 1, meaning="candidates of a neighbourhood map")
+        check_choice(sample_mode, "sample_mode", _SAMPLE_MODES)
+        check_choice(squash, "squash", _SQUASH)
         if not isinstance(include_centre, bool):
             raise InvalidArgumentError(f"`include_centre` must be a bool, got {include_centre!r}", "include_centre")
         self.sample_mode = sample_mode
         self.include_centre = include_centre
         self.squash = squash
-        self.director_steps = check_positive_int(director_steps, "director_steps")
+        self.director_steps = check_int(director_steps, "director_steps", 1, meaning="gradient steps of a director map")
         self.offset_seed = resolve_seed(offset_seed, "offset_seed") if offset_seed is not None else _derived_offset_seed(self.seed)
         self._offsets: dict[tuple[int, float], np.ndarray] = {}
 
@@ -172,6 +171,8 @@ class AdversaryMap(Attack):
             raise InvalidArgumentError(f"candidates exist for kind 'neighbourhood' only, this map is {self.kind!r}", "mode")
         batch = self._check_raw(victim, obs)
         n = batch.shape[0]
+        # K candidates per row are built here, in float64 policy-space rows: check the size first.
+        check_sample_size(n, self.k, int(np.prod(victim.obs_shape)), 8)
         rows = np.repeat(batch, self.k, axis=0)
         out = self.apply(victim, rows, np.tile(np.arange(self.k), n))
         return out.reshape((n, self.k) + victim.obs_shape)

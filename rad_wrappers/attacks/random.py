@@ -7,9 +7,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from rad_wrappers.attacks.base import Attack, Threat, check_radius
-from rad_wrappers.error import UnknownChoiceError
+from rad_wrappers.attacks.base import Attack, Threat
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
+from rad_wrappers.validation import check_choice, check_radius
 from rad_wrappers.victims import Victim
 
 __all__ = ["RandomAttack"]
@@ -43,9 +43,7 @@ class RandomAttack(Attack):
 
     def __init__(self, eps: float | np.ndarray, norm: str = "linf", seed: int | None = None, mode: str = "uniform") -> None:
         super().__init__(eps, norm, seed)
-        if mode not in ("uniform", "sign"):
-            raise UnknownChoiceError(f"unknown mode {mode!r}: choose 'uniform' or 'sign'", "mode")
-        self.mode = mode
+        self.mode = check_choice(mode, "mode", ("uniform", "sign"))
         self._sampler: NeighbourhoodSampler | None = None
 
     def _on_new_threat(self, threat: Threat) -> None:

@@ -29,13 +29,13 @@ Example:
 
 from __future__ import annotations
 
-import numbers
 from typing import Any, Callable
 
 import numpy as np
 
 from rad_wrappers.envs.risky_path import RiskyPathEnv
 from rad_wrappers.error import InvalidArgumentError, ShapeError, SpaceNotSupportedError
+from rad_wrappers.validation import check_choice, check_fraction, check_int, check_real
 
 __all__ = [
     "reward_table",
@@ -70,9 +70,7 @@ def _road(env: Any) -> RiskyPathEnv:
 
 
 def _check_gamma(gamma: Any) -> float:
-    if isinstance(gamma, bool) or not isinstance(gamma, numbers.Real) or not 0.0 <= float(gamma) <= 1.0:
-        raise InvalidArgumentError(f"`gamma` must be a discount in [0, 1], got {gamma!r}", "gamma")
-    return float(gamma)
+    return check_fraction(gamma, "gamma", meaning="a discount")
 
 
 def _eps_cells(road: RiskyPathEnv, eps: Any) -> np.ndarray:
@@ -297,8 +295,7 @@ def utility_q(
     """
     road = _road(env)
     gamma = _check_gamma(gamma)
-    if isinstance(beta, bool) or not isinstance(beta, numbers.Real) or not np.isfinite(beta):
-        raise InvalidArgumentError(f"`beta` must be a finite number, got {beta!r}", "beta")
+    beta = check_real(beta, "beta", meaning="the weight of the regret in the utility")
     value_policy = nominal_optimal_policy(road, gamma) if value_policy is None else np.asarray(value_policy)
     regret_policy = ccer_optimal_policy(road, eps, gamma) if regret_policy is None else np.asarray(regret_policy)
     choices = np.stack([value_policy, regret_policy], axis=-1).astype(np.int64)  # [lanes, columns, 2]
@@ -345,10 +342,8 @@ def miss_probability(env: Any, eps: Any, k: int = 10, mode: str = "sign") -> np.
     each coordinate's sign drawn independently) or ``"uniform"``.
     """
     road = _road(env)
-    if mode not in ("sign", "uniform"):
-        raise InvalidArgumentError(f"unknown mode {mode!r}: choose 'sign' or 'uniform'", "mode")
-    if isinstance(k, bool) or not isinstance(k, numbers.Integral) or k < 1:
-        raise InvalidArgumentError(f"`k` must be an int >= 1, got {k!r}", "k")
+    check_choice(mode, "mode", ("sign", "uniform"))
+    k = check_int(k, "k", 1, meaning="neighbour samples")
     ex, ey = _eps_cells(road, eps)
     px = _coordinate_probs(road.columns, float(ex), mode)  # [centre col, col]
     py = _coordinate_probs(road.lanes, float(ey), mode)  # [centre lane, lane]

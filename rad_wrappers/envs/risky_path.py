@@ -41,7 +41,6 @@ Example:
 
 from __future__ import annotations
 
-import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -49,6 +48,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rad_wrappers.error import InvalidArgumentError, ShapeError, UnknownChoiceError
+from rad_wrappers.validation import check_choice, check_real
 
 __all__ = ["RiskyPathEnv", "DEFAULT_ROAD", "LANE_UP", "KEEP_LANE", "LANE_DOWN"]
 
@@ -113,12 +113,9 @@ class RiskyPathEnv(gym.Env[np.ndarray, int]):
         self.lanes, self.columns = int(self.tiles.shape[0]), int(self.tiles.shape[1])
         for name, value in (("fast_reward", fast_reward), ("road_reward", road_reward), ("hazard_reward", hazard_reward),
                             ("barrier_reward", barrier_reward)):
-            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
-                raise InvalidArgumentError(f"`{name}` must be a finite number, got {value!r}", name)
-        if isinstance(cell_size, bool) or not isinstance(cell_size, numbers.Real) or not 0 < cell_size < np.inf:
-            raise InvalidArgumentError(f"`cell_size` must be a positive number, got {cell_size!r}", "cell_size")
-        if start not in _STARTS:
-            raise UnknownChoiceError(f"unknown start {start!r}: choose one of {_STARTS}", "start")
+            check_real(value, name, meaning="a reward")
+        check_real(cell_size, "cell_size", 0.0, low_open=True, meaning="the side of a cell")
+        check_choice(start, "start", _STARTS)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise UnknownChoiceError(f"unknown render_mode {render_mode!r}: choose 'ansi' or None", "render_mode")
         self.render_mode = render_mode
@@ -134,7 +131,7 @@ class RiskyPathEnv(gym.Env[np.ndarray, int]):
         self._half = np.array([self.columns, self.lanes], dtype=np.float64) / 2.0
         high = (self._half * self.cell_size).astype(np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
-        self.action_space = spaces.Discrete(3)
+        self.action_space = spaces.Discrete(3)  # type: ignore[assignment]  # Space[np.int64]; the env takes Python ints too
         self._cell: tuple[int, int] | None = None
 
     # -- the model: every point of the observation space has a cell, every cell-action a reward --
