@@ -6,13 +6,17 @@ Defense in Adversarial Reinforcement Learning* (AAMAS 2024).
 
 from rad_wrappers import adversary, attacks, envs, error, highway, oracles, schedules, snapshots, victims
 from rad_wrappers.attack_wrappers import CriticalPoint, ObservationAttack, TimedAttack, VectorObservationAttack
-from rad_wrappers.ccer import CCERReward, VectorCCERReward
+from rad_wrappers.ccer import CCER_REGRET, ENV_REWARD, NEIGHBOUR_REWARD_MIN, OBSERVED_REWARD, CCERReward, VectorCCERReward
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
 from rad_wrappers.schedules import Always, Bernoulli, Every, Never
 
 __all__ = [
     "CCERReward",
     "VectorCCERReward",
+    "CCER_REGRET",
+    "NEIGHBOUR_REWARD_MIN",
+    "OBSERVED_REWARD",
+    "ENV_REWARD",
     "NeighbourhoodSampler",
     "ObservationAttack",
     "VectorObservationAttack",

@@ -13,11 +13,11 @@ regret is never negative, even where the oracle's errors would say otherwise.
 
 from __future__ import annotations
 
-import numbers
-from typing import Any, SupportsFloat, cast
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 from gymnasium.core import ActType, ObsType
 from gymnasium.vector import VectorEnv, VectorWrapper
 from gymnasium.vector.utils import iterate
@@ -27,8 +27,26 @@ from rad_wrappers import _core
 from rad_wrappers.error import InvalidArgumentError, OracleError, UnknownChoiceError
 from rad_wrappers.neighbourhood import NeighbourhoodSampler, resolve_seed
 from rad_wrappers.oracles.base import KernelOracle, RewardOracle
+from rad_wrappers.validation import check_choice, check_real
 
-__all__ = ["CCERReward", "VectorCCERReward", "RegretSignal"]
+__all__ = [
+    "CCERReward",
+    "VectorCCERReward",
+    "RegretSignal",
+    "CCER_REGRET",
+    "NEIGHBOUR_REWARD_MIN",
+    "OBSERVED_REWARD",
+    "ENV_REWARD",
+]
+
+#: ``info`` key (and :meth:`RegretSignal.compute` key) of the per-step regret ``R(z_t, a_t) − min_{N(z_t)} R(·, a_t)``.
+CCER_REGRET = "ccer_regret"
+#: ``info`` / :meth:`RegretSignal.compute` key of the smallest reward over ``N(z_t)`` (``z_t`` included).
+NEIGHBOUR_REWARD_MIN = "neighbour_reward_min"
+#: :meth:`RegretSignal.compute` key of ``R(z_t, a_t)``, the reward the minimum is subtracted from.
+OBSERVED_REWARD = "observed_reward"
+#: ``info`` key of the env's own reward (whatever the wrapper returns as its reward).
+ENV_REWARD = "env_reward"
 
 _OUTPUTS = ("regret", "utility")
 _SOURCES = ("auto", "env", "oracle")
@@ -42,8 +60,14 @@ def _episode_seed(seed: int, reset_seed: int) -> int:
 class RegretSignal:
     """The per-step CCER computation shared by :class:`CCERReward` and :class:`VectorCCERReward`.
 
-    One Rust call draws the neighbourhoods of a whole batch of observations, one
-    oracle call scores all ``N·K`` neighbours, one Rust call reduces them.
+    There is one route: :meth:`compute` on a batch (:meth:`compute_one` is :meth:`compute` on a
+    batch of one). One Rust call draws the neighbourhoods of the whole batch, one oracle call
+    scores all ``N·K`` neighbours, one Rust call (``_core.ccer_regret``) reduces them; an analytic
+    oracle with a Rust kernel (a :class:`~rad_wrappers.oracles.base.KernelOracle`) does all three
+    in one Rust call (``_core.ccer_step``), with the same numbers. Either way the Rust core's
+    reduction owns the rule that ``z_t ∈ N(z_t)``: its own reward joins the minimum, so the
+    regret is never negative. Either way the real transitions then reach ``oracle.update``
+    (when ``update_oracle``).
 
     Args:
         observation_space: the space of one observation.
@@ -86,8 +110,7 @@ class RegretSignal:
             from rad_wrappers.oracles.callable import CallableOracle
 
             oracle = CallableOracle(oracle)
-        if reward_source not in _SOURCES:
-            raise UnknownChoiceError(f"unknown reward_source {reward_source!r}: choose one of {_SOURCES}", "reward_source")
+        reward_source = check_choice(reward_source, "reward_source", _SOURCES)
         self.oracle = oracle
         if reward_source == "auto":
             reward_source = "env" if getattr(oracle, "exact", False) else "oracle"
@@ -95,30 +118,16 @@ class RegretSignal:
         self.base_seed = self.sampler.seed
         self.reward_source = reward_source
         self.update_oracle = bool(update_oracle)
-        # Analytic oracles with a Rust kernel take the fused path: one call per step.
-        self._fused = getattr(oracle, "_kernel", None) if isinstance(oracle, KernelOracle) and fused else None
-
-    def _fused_step(self, flat: np.ndarray, actions: Any, env_rewards: Any) -> dict[str, np.ndarray]:
-        """Sampling, scoring and reduction in one Rust call (analytic oracles)."""
-        assert self._fused is not None  # only called on the fused path
-        acts = np.asarray(actions, dtype=np.float64).reshape(flat.shape[0], -1)
-        env_r = np.asarray(env_rewards, dtype=np.float64).reshape(flat.shape[0]) if self.reward_source == "env" else None
-        regret, nb_min, observed = _core.ccer_step(self.sampler._kernel, self._fused, flat, acts, env_r)
-        return {"ccer_regret": regret, "neighbour_reward_min": nb_min, "observed_reward": observed}
+        # Analytic oracles with a Rust kernel take the fused path: one call per step (Box spaces only:
+        # the uint8 parts of a mixed Dict/Tuple are rounded to whole levels outside the kernel).
+        plain = self.sampler.pixel_columns is None
+        self._fused = oracle.kernel if isinstance(oracle, KernelOracle) and fused and plain else None
 
     def compute_one(self, observation: Any, action: Any, env_reward: float) -> tuple[float, float]:
-        """``(ccer_regret, neighbour_reward_min)`` of one transition (a single env's step).
-
-        An array observation with a fused oracle takes one Rust call (sample, score, reduce;
-        analytic oracles have nothing to learn); anything else goes through :meth:`compute`.
-        """
-        if self._fused is not None and type(observation) is np.ndarray and observation.dtype == self.sampler.dtype:
-            env_r = env_reward if self.reward_source == "env" else None
-            regret, nb_min, _ = _core.ccer_step_one(self.sampler._kernel, self._fused, observation, cast(Any, action), env_r)
-            return regret, nb_min
+        """``(ccer_regret, neighbour_reward_min)`` of one transition (a single env's step): :meth:`compute` on a batch of one."""
         batch = [observation] if isinstance(observation, (dict, tuple)) else np.asarray(observation)[None]
-        out = self.compute(batch, np.asarray(action)[None], np.asarray([env_reward]))
-        return float(out["ccer_regret"][0]), float(out["neighbour_reward_min"][0])
+        out = self.compute(batch, np.asarray(action)[None], np.asarray([env_reward], dtype=np.float64))
+        return float(out[CCER_REGRET][0]), float(out[NEIGHBOUR_REWARD_MIN][0])
 
     def reseed(self, reset_seed: int) -> None:
         """Restart the neighbourhood streams for an episode begun with ``reset(seed=reset_seed)``."""
@@ -127,6 +136,24 @@ class RegretSignal:
     def _oracle_view(self, flat: np.ndarray) -> np.ndarray:
         """Flattened rows ``[M, D]`` in the shape oracles take: the env's own for Box spaces (a flattened Dict/Tuple's is ``(D,)``)."""
         return flat.reshape((flat.shape[0],) + self.sampler.obs_shape)
+
+    def _flat(self, observations: Any, n: int) -> np.ndarray:
+        """The ``N`` observations as checked, C-ordered flattened rows ``[N, D]`` of the sampler's dtype."""
+        flat, _ = self.sampler.flat_batch(observations)
+        return flat if flat.shape[0] == n else flat.reshape(n, -1)
+
+    def _reduce(self, flat: np.ndarray, actions: np.ndarray, env_rewards: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(regret, neighbour minimum, R(z, a))`` of the rows: sample, score, reduce (``z`` joins the minimum in the core)."""
+        if self._fused is not None:
+            acts = np.asarray(actions, dtype=np.float64).reshape(flat.shape[0], -1)
+            env_r = env_rewards if self.reward_source == "env" else None
+            return _core.ccer_step(self.sampler.kernel, self._fused, flat, acts, env_r)
+        n, k = flat.shape[0], self.sampler.k
+        neighbours = self.sampler.sample_flat(flat).reshape(n * k, -1)
+        nb_rewards = self.oracle(self._oracle_view(neighbours), np.repeat(actions, k, axis=0)).reshape(n, k)
+        observed = self.oracle(self._oracle_view(flat), actions) if self.reward_source == "oracle" else env_rewards
+        regret, nb_min = _core.ccer_regret(np.ascontiguousarray(observed), np.ascontiguousarray(nb_rewards))
+        return regret, nb_min, observed
 
     def compute(
         self, observations: Any, actions: np.ndarray, env_rewards: np.ndarray, valid: np.ndarray | None = None
@@ -140,43 +167,49 @@ class RegretSignal:
             valid: which rows are real transitions (an autoreset step is not); only those reach ``oracle.update``.
 
         Returns:
-            ``ccer_regret``, ``neighbour_reward_min`` and ``observed_reward`` (``R(z_t, a_t)``), each ``[N]``.
+            :data:`CCER_REGRET`, :data:`NEIGHBOUR_REWARD_MIN` and :data:`OBSERVED_REWARD` (``R(z_t, a_t)``), each ``[N]``.
         """
-        sampler = self.sampler
-        n_act = len(actions)
-        if type(observations) is np.ndarray and observations.dtype == sampler.dtype and observations.flags.c_contiguous:
-            flat = observations.reshape(n_act, sampler.dim)
-        else:
-            flat, _ = sampler.flat_batch(observations)
-            if flat.shape[0] != n_act:
-                flat = flat.reshape(n_act, -1)
-        if self._fused is not None:
-            return self._fused_step(flat, actions, env_rewards)
-        n, k = flat.shape[0], sampler.k
-        neighbours = self.sampler._kernel.sample(flat).reshape(n * k, -1)
         actions = np.asarray(actions)
-        repeated = np.repeat(actions, k, axis=0)
-        nb_rewards = self.oracle(self._oracle_view(neighbours), repeated).reshape(n, k)
-        env_rewards = np.asarray(env_rewards, dtype=np.float64).reshape(n)
-        if self.reward_source == "oracle":
-            observed = self.oracle(self._oracle_view(flat), actions)
-        else:
-            observed = env_rewards
-        # z_t ∈ N(z_t): its own reward joins the minimum, so the regret is >= 0.
-        scored = np.concatenate([nb_rewards, observed[:, None]], axis=1)
-        regret, nb_min = _core.ccer_regret(np.ascontiguousarray(observed), np.ascontiguousarray(scored))
+        n = len(actions)
+        flat = self._flat(observations, n)
+        env_rewards = np.ascontiguousarray(env_rewards, dtype=np.float64).reshape(n)
+        regret, nb_min, observed = self._reduce(flat, actions, env_rewards)
         if self.update_oracle:
             rows = slice(None) if valid is None else np.asarray(valid, dtype=bool)
             if valid is None or rows.any():  # type: ignore[union-attr]
                 self.oracle.update(self._oracle_view(flat)[rows], actions[rows], env_rewards[rows])
-        return {"ccer_regret": regret, "neighbour_reward_min": nb_min, "observed_reward": observed}
+        return {CCER_REGRET: regret, NEIGHBOUR_REWARD_MIN: nb_min, OBSERVED_REWARD: observed}
 
 
 def _check_output(output: str, beta: float) -> None:
-    if output not in _OUTPUTS:
-        raise UnknownChoiceError(f"unknown output {output!r}: choose one of {_OUTPUTS}", "output")
-    if isinstance(beta, bool) or not isinstance(beta, numbers.Real) or not np.isfinite(beta):
-        raise InvalidArgumentError(f"`beta` must be a finite number (the caution weight), got {beta!r}", "beta")
+    check_choice(output, "output", _OUTPUTS)
+    check_real(beta, "beta", meaning="the caution weight")
+
+
+def _check_action(space: gym.Space[Any], action: Any) -> None:
+    """An :class:`InvalidArgumentError` naming ``action`` for an action the env could only reject with an assertion.
+
+    A Discrete action must be one whole number in the space's range; a Box action must have the space's
+    number of entries (its dtype and bounds are the env's business: many envs take float64 actions, or clip)."""
+    if isinstance(space, spaces.Discrete):
+        try:
+            arr = np.asarray(action)
+            ok = arr.size == 1 and arr.dtype.kind in "iuf" and float(arr.reshape(())) == int(arr.reshape(()))
+            ok = ok and int(space.start) <= int(arr.reshape(())) < int(space.start) + int(space.n)
+        except (TypeError, ValueError, OverflowError):
+            ok = False
+        if not ok:
+            raise InvalidArgumentError(
+                f"`action` {action!r} is not in the env's action space {space}: pass one int in "
+                f"[{int(space.start)}, {int(space.start) + int(space.n) - 1}]",
+                "action",
+            )
+    elif isinstance(space, spaces.Box) and np.size(action) != int(np.prod(space.shape)):
+        raise InvalidArgumentError(
+            f"`action` has {np.size(action)} entries but the env's action space {space} takes {int(np.prod(space.shape))}: "
+            "pass an action of that shape",
+            "action",
+        )
 
 
 def _resolve_oracle(oracle: Any, env: Any) -> Any:
@@ -302,13 +335,14 @@ class CCERReward(_RegretOutput, gym.Wrapper[ObsType, ActType, ObsType, ActType],
         """Steps the env and returns the regret (or the utility) as the reward."""
         if self._last_obs is None:
             raise gym.error.ResetNeeded("call reset() before step() on a CCERReward env")
+        _check_action(self.env.action_space, action)
         obs, reward, terminated, truncated, info = self.env.step(action)
         reward = float(reward)
         regret, nb_min = self.signal.compute_one(self._last_obs, action, reward)
         info = dict(info)
-        info["env_reward"] = reward
-        info["ccer_regret"] = regret
-        info["neighbour_reward_min"] = nb_min
+        info[ENV_REWARD] = reward
+        info[CCER_REGRET] = regret
+        info[NEIGHBOUR_REWARD_MIN] = nb_min
         self._last_obs = obs
         new_reward = regret if self.output == "regret" else reward - self.beta * regret
         return obs, new_reward, terminated, truncated, info
@@ -386,12 +420,12 @@ class VectorCCERReward(_RegretOutput, VectorWrapper, gym.utils.RecordConstructor
         if self.sampler.flattened:  # Dict/Tuple members: one observation each
             last = list(iterate(self.observation_space, last))
         out = self.signal.compute(last, np.asarray(actions), rewards, valid=~self._resetting)
-        regret = np.where(self._resetting, 0.0, out["ccer_regret"])
-        nb_min = np.where(self._resetting, rewards, out["neighbour_reward_min"])
+        regret = np.where(self._resetting, 0.0, out[CCER_REGRET])
+        nb_min = np.where(self._resetting, rewards, out[NEIGHBOUR_REWARD_MIN])
         infos = dict(infos)
-        infos["env_reward"] = rewards
-        infos["ccer_regret"] = regret
-        infos["neighbour_reward_min"] = nb_min
+        infos[ENV_REWARD] = rewards
+        infos[CCER_REGRET] = regret
+        infos[NEIGHBOUR_REWARD_MIN] = nb_min
         self._last_obs = obs
         if self._autoreset_mode == AutoresetMode.NEXT_STEP:
             self._resetting = np.logical_or(terminated, truncated)

@@ -25,7 +25,7 @@ from torch import distributions as D
 from rad_wrappers.error import DtypeError, InvalidArgumentError, ShapeError, SpaceNotSupportedError, UnknownChoiceError
 from rad_wrappers.neighbourhood import resolve_seed
 
-__all__ = ["Victim", "TorchVictim", "UtilityVictim", "RandomVictim", "from_sb3", "KINDS"]
+__all__ = ["Victim", "TorchVictim", "UtilityVictim", "RandomVictim", "from_sb3", "is_argmin_policy", "KINDS"]
 
 KINDS = ("q", "logits", "gaussian", "deterministic")
 _OBS_DTYPES = (np.dtype(np.float32), np.dtype(np.float64), np.dtype(np.uint8))
@@ -530,13 +530,29 @@ class UtilityVictim(Victim):
         return torch.where(pick_regret, self.regret_victim.scores(z), self.value_victim.scores(z))
 
 
+def is_argmin_policy(policy: Any) -> bool:
+    """Whether ``policy`` acts by ``argmin`` over its network's outputs: its class says so with
+    ``argmin_policy = True`` (RAD-DRN's policies do); absent means ``False`` (SB3's argmax)."""
+    return getattr(type(policy), "argmin_policy", False) is True
+
+
+def _is_policy_chooser(model: Any) -> bool:
+    """Whether ``model`` is a conservatism-trick chooser (:class:`~rad_wrappers.sb3.RadDRNUtility`):
+    its class says so with ``policy_chooser = True`` and it has ``chooser``, ``value_model`` and ``regret_model``."""
+    return getattr(type(model), "policy_chooser", False) is True and all(
+        hasattr(model, name) for name in ("chooser", "value_model", "regret_model")
+    )
+
+
 def from_sb3(model: Any, vec_normalize: Any = None) -> Victim:
     """The victim adapter of a Stable-Baselines3 model.
 
     DQN gives a ``"q"`` victim, PPO/A2C a ``"logits"`` (Discrete) or ``"gaussian"`` (Box) one,
     SAC/TD3 a ``"deterministic"`` one. Subclasses of these algorithms (RAD-DRN, RAD-PPO) are
-    recognised by their policy class, and a :class:`~rad_wrappers.sb3.RadDRNUtility` gives a
-    :class:`UtilityVictim`.
+    recognised by their policy class; a DQN policy whose class sets ``argmin_policy = True``
+    (RAD-DRN's) is scored by ``−Q`` (:func:`is_argmin_policy`). A model whose class sets
+    ``policy_chooser = True`` (:class:`~rad_wrappers.sb3.RadDRNUtility`) gives a :class:`UtilityVictim`.
+    This module imports nothing of :mod:`rad_wrappers.sb3`: the flags are the interface.
 
     Args:
         model: a trained (or untrained) SB3 model.
@@ -560,15 +576,12 @@ def from_sb3(model: Any, vec_normalize: Any = None) -> Victim:
     from stable_baselines3.sac.policies import SACPolicy
     from stable_baselines3.td3.policies import TD3Policy
 
-    from rad_wrappers.sb3.utility import RadDRNUtility
-
-    if isinstance(model, RadDRNUtility):
+    if _is_policy_chooser(model):
         return UtilityVictim(model, vec_normalize)
     policy = getattr(model, "policy", None)
     if isinstance(policy, DQNPolicy):
-        # RAD-DRN's policies act by argmin over the q-regret (rad_wrappers.sb3.drn).
-        minimise = any(cls.__name__ == "_ArgminRegret" for cls in type(policy).__mro__)
-        return SB3DQNVictim(model, vec_normalize, minimise=minimise)
+        # An argmin policy (RAD-DRN's, rad_wrappers.sb3.drn) acts by argmin over its q-regret.
+        return SB3DQNVictim(model, vec_normalize, minimise=is_argmin_policy(policy))
     if isinstance(policy, ActorCriticPolicy):
         return SB3ActorCriticVictim(model, vec_normalize)
     if isinstance(policy, SACPolicy):

@@ -59,6 +59,15 @@ class KernelOracle(RewardOracle):
 
     _kernel: Any
 
+    @property
+    def kernel(self) -> Any:
+        """The Rust kernel (``_core.LocomotionRewardKernel`` or ``_core.HighwayRewardKernel``), read-only.
+
+        :class:`~rad_wrappers.ccer.RegretSignal` hands it to ``_core.ccer_step``, which samples,
+        scores and reduces a batch in one Rust call.
+        """
+        return self._kernel
+
     def _build_kernel(self, name: str, *args: Any, **kwargs: Any) -> None:
         from rad_wrappers import _core
 

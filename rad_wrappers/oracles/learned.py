@@ -10,10 +10,9 @@ vector observations, a small CNN for image observations.
 from __future__ import annotations
 
 import math
-import numbers
 import os
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 import torch
@@ -24,6 +23,10 @@ from rad_wrappers._io import atomic_write
 from rad_wrappers.error import DtypeError, InvalidArgumentError, ShapeError, SpaceNotSupportedError
 from rad_wrappers.neighbourhood import resolve_seed
 from rad_wrappers.oracles.base import RewardOracle
+from rad_wrappers.validation import check_int, check_real
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 __all__ = ["LearnedRewardModel"]
 
@@ -161,37 +164,41 @@ class _ActionEncoder:
 # --------------------------------------------------------------------------- statistics and storage
 
 
-class _RunningMoments:
-    """Mean and variance over every row seen (Chan's parallel update, float64)."""
+def _moments(shape: tuple[int, ...]) -> RunningMeanStd:
+    """SB3's :class:`~stable_baselines3.common.running_mean_std.RunningMeanStd` over every row seen,
+    started from nothing (``count`` 0, so the first batch's moments are taken exactly)."""
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
 
-    def __init__(self, shape: tuple[int, ...]) -> None:
-        self.count = 0
-        self.mean = np.zeros(shape, dtype=np.float64)
-        self.m2 = np.zeros(shape, dtype=np.float64)
+    return RunningMeanStd(epsilon=0.0, shape=shape)
 
-    def update(self, x: np.ndarray) -> None:
-        n = x.shape[0]
-        batch_mean = x.mean(axis=0)
-        batch_m2 = ((x - batch_mean) ** 2).sum(axis=0)
-        total = self.count + n
-        delta = batch_mean - self.mean
-        self.mean = np.asarray(self.mean + delta * (n / total), dtype=np.float64)
-        self.m2 = np.asarray(self.m2 + batch_m2 + delta**2 * (self.count * n / total), dtype=np.float64)
-        self.count = total
 
-    def std(self, floor: float) -> np.ndarray:
-        if self.count == 0:
-            return np.ones_like(self.mean)
-        return np.maximum(np.sqrt(self.m2 / self.count), floor)
+def _moments_std(rms: RunningMeanStd, floor: float) -> np.ndarray:
+    """The running standard deviation, at least ``floor`` (ones before any row was seen)."""
+    if rms.count == 0:
+        return np.ones_like(rms.mean)
+    return np.maximum(np.sqrt(rms.var), floor)
 
-    def state(self) -> dict[str, Any]:
-        return {"count": self.count, "mean": torch.from_numpy(self.mean.copy()), "m2": torch.from_numpy(self.m2.copy())}
 
-    def load(self, state: dict[str, Any]) -> None:
-        mean = state["mean"].numpy().astype(np.float64)
-        if mean.shape != self.mean.shape:
-            raise ShapeError(f"saved statistics have shape {mean.shape}, this model's {self.mean.shape}", "state")
-        self.count, self.mean, self.m2 = int(state["count"]), mean, state["m2"].numpy().astype(np.float64)
+def _moments_state(rms: RunningMeanStd) -> dict[str, Any]:
+    var = np.asarray(rms.var, dtype=np.float64)
+    return {
+        "count": float(rms.count),
+        "mean": torch.from_numpy(np.array(rms.mean, dtype=np.float64)),
+        "var": torch.from_numpy(var.copy()),
+        "m2": torch.from_numpy(np.asarray(var * float(rms.count), dtype=np.float64)),  # what older files held
+    }
+
+
+def _load_moments(rms: RunningMeanStd, state: dict[str, Any]) -> None:
+    mean = state["mean"].numpy().astype(np.float64)
+    if mean.shape != np.shape(rms.mean):
+        raise ShapeError(f"saved statistics have shape {mean.shape}, this model's {np.shape(rms.mean)}", "state")
+    count = float(state["count"])
+    if "var" in state:
+        var = state["var"].numpy().astype(np.float64)
+    else:  # an older file: Chan's sum of squared deviations
+        var = state["m2"].numpy().astype(np.float64) / count if count > 0 else np.ones_like(mean)
+    rms.count, rms.mean, rms.var = count, mean, var
 
 
 class _RingBuffer:
@@ -315,16 +322,10 @@ def _build_net(layout: _ObsLayout, act_dim: int, hidden: Sequence[int], seed: in
 # --------------------------------------------------------------------------- argument checks
 
 
-def _check_int(value: Any, arg: str, minimum: int, meaning: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < minimum:
-        raise InvalidArgumentError(f"`{arg}` must be an int >= {minimum} ({meaning}), got {value!r}", arg)
-    return int(value)
-
-
 def _check_hidden(hidden: Any) -> tuple[int, ...]:
     if isinstance(hidden, (str, bytes)) or not isinstance(hidden, Sequence):
         raise InvalidArgumentError(f"`hidden` must be a sequence of layer widths such as (64, 64), got {hidden!r}", "hidden")
-    return tuple(_check_int(h, "hidden", 1, "each hidden layer's width") for h in hidden)
+    return tuple(check_int(h, "hidden", 1, meaning="each hidden layer's width") for h in hidden)
 
 
 def _check_device(device: Any) -> torch.device:
@@ -424,8 +425,8 @@ class LearnedRewardModel(RewardOracle):
     _rng: np.random.Generator
     _obs_dtype: np.dtype[Any]
     _buffer: _RingBuffer
-    _obs_moments: _RunningMoments
-    _reward_moments: _RunningMoments
+    _obs_moments: RunningMeanStd
+    _reward_moments: RunningMeanStd
     _n_seen: int
     _n_updates: int
     _n_calls: int
@@ -450,14 +451,12 @@ class LearnedRewardModel(RewardOracle):
         self.layout, box = _observation_layout(observation_space)
         self.actions = _ActionEncoder(action_space)
         self.hidden = _check_hidden(hidden)
-        if isinstance(lr, bool) or not isinstance(lr, numbers.Real) or not math.isfinite(lr) or lr <= 0:
-            raise InvalidArgumentError(f"`lr` must be a finite number > 0 (Adam's learning rate), got {lr!r}", "lr")
-        self.lr = float(lr)
-        self.buffer_size = _check_int(buffer_size, "buffer_size", 1, "transitions kept")
-        self.batch_size = _check_int(batch_size, "batch_size", 1, "transitions per gradient step")
-        self.train_every = _check_int(train_every, "train_every", 1, "train on every n-th update call")
-        self.gradient_steps = _check_int(gradient_steps, "gradient_steps", 1, "Adam steps per training round")
-        self.warmup = _check_int(warmup, "warmup", 0, "transitions stored before training starts")
+        self.lr = check_real(lr, "lr", 0.0, low_open=True, meaning="Adam's learning rate")
+        self.buffer_size = check_int(buffer_size, "buffer_size", 1, meaning="transitions kept")
+        self.batch_size = check_int(batch_size, "batch_size", 1, meaning="transitions per gradient step")
+        self.train_every = check_int(train_every, "train_every", 1, meaning="train on every n-th update call")
+        self.gradient_steps = check_int(gradient_steps, "gradient_steps", 1, meaning="Adam steps per training round")
+        self.warmup = check_int(warmup, "warmup", 0, meaning="transitions stored before training starts")
         if self.warmup > self.buffer_size:
             raise InvalidArgumentError(
                 f"`warmup` ({self.warmup}) exceeds `buffer_size` ({self.buffer_size}), so training would never start: "
@@ -476,8 +475,8 @@ class LearnedRewardModel(RewardOracle):
         self._rng = np.random.default_rng(draw_seq)
         self._obs_dtype = np.dtype(np.uint8) if self.layout.image else np.dtype(np.float32)
         self._buffer = _RingBuffer(self.buffer_size, self.layout.shape, self._obs_dtype, self.actions.dim)
-        self._obs_moments = _RunningMoments((self.layout.dim,))
-        self._reward_moments = _RunningMoments(())
+        self._obs_moments = _moments((self.layout.dim,))
+        self._reward_moments = _moments(())
         self._n_seen = self._n_updates = self._n_calls = 0
         self._snapshot_statistics()
         if self.layout.image:
@@ -596,10 +595,10 @@ class LearnedRewardModel(RewardOracle):
         # between training steps the model's answers stay fixed, so storing transitions alone
         # (e.g. before ``warmup``) never changes them and seeded runs replay exactly.
         self._stats = {
-            "obs_mean": self._obs_moments.mean.copy(),
-            "obs_std": self._obs_moments.std(_OBS_STD_FLOOR),
+            "obs_mean": np.array(self._obs_moments.mean, dtype=np.float64),
+            "obs_std": _moments_std(self._obs_moments, _OBS_STD_FLOOR),
             "reward_mean": float(self._reward_moments.mean),
-            "reward_std": float(self._reward_moments.std(_REWARD_STD_FLOOR)),
+            "reward_std": float(_moments_std(self._reward_moments, _REWARD_STD_FLOOR)),
         }
 
     def _train(self) -> None:
@@ -634,8 +633,8 @@ class LearnedRewardModel(RewardOracle):
             "config": self._config(),
             "net": {k: v.detach().cpu().clone() for k, v in self._net.state_dict().items()},
             "optimizer": self._opt.state_dict(),
-            "obs_moments": self._obs_moments.state(),
-            "reward_moments": self._reward_moments.state(),
+            "obs_moments": _moments_state(self._obs_moments),
+            "reward_moments": _moments_state(self._reward_moments),
             "prediction_statistics": {k: np.asarray(v).tolist() for k, v in self._stats.items()},
             "counters": {"n_seen": self._n_seen, "n_updates": self._n_updates, "n_calls": self._n_calls},
             "rng": self._rng.bit_generator.state,
@@ -661,8 +660,8 @@ class LearnedRewardModel(RewardOracle):
         self._opt.load_state_dict(state["optimizer"])
         for group in self._opt.param_groups:
             group["lr"] = self.lr
-        self._obs_moments.load(state["obs_moments"])
-        self._reward_moments.load(state["reward_moments"])
+        _load_moments(self._obs_moments, state["obs_moments"])
+        _load_moments(self._reward_moments, state["reward_moments"])
         saved = state["prediction_statistics"]
         self._stats = {
             "obs_mean": np.asarray(saved["obs_mean"], dtype=np.float64),

@@ -4,7 +4,8 @@
 - :class:`RadDRNUtility`: the conservatism trick, a DQN choosing per observation between a DQN's
   ``argmax_a Q`` and a RAD-DRN's ``argmin_a δ`` to maximise ``V − β·δ``.
 - :class:`RadPPO` (section 4.3): SB3's PPO with a CCER critic and the CCER advantage.
-- :class:`QProxyOracle`: a learned worst-case Q proxy for the minimum reward.
+- :class:`QProxyOracle`: a learned worst-case Q proxy for the minimum reward; :class:`QProxyRegret`
+  puts its regret in ``info`` and :class:`QProxyCallback` fits it on each rollout.
 - :class:`CCERCallback`, :class:`RobustEvalCallback`: regret logging, robust model selection.
 - :class:`CHT` (section 4.4): RAD-CHT, agent and adversary levels; :class:`LevelRegret`, :func:`level_weights`.
 """
@@ -13,13 +14,15 @@ from rad_wrappers.sb3.callbacks import CCERCallback, RobustEvalCallback
 from rad_wrappers.sb3.cht import CHT, LevelRegret, level_weights
 from rad_wrappers.sb3.drn import RadDRN, RegretCnnPolicy, RegretMlpPolicy, RegretMultiInputPolicy
 from rad_wrappers.sb3.ppo import RadPPO
-from rad_wrappers.sb3.qproxy import QProxyOracle
+from rad_wrappers.sb3.qproxy import QProxyCallback, QProxyOracle, QProxyRegret
 from rad_wrappers.sb3.utility import PolicyChoice, RadDRNUtility
 
 __all__ = [
     "RadDRN",
     "RadPPO",
     "QProxyOracle",
+    "QProxyRegret",
+    "QProxyCallback",
     "CCERCallback",
     "RobustEvalCallback",
     "RadDRNUtility",

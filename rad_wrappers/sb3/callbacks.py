@@ -11,7 +11,6 @@
 from __future__ import annotations
 
 import math
-import numbers
 import os
 from typing import Any, Callable, Mapping, Sequence
 
@@ -21,7 +20,9 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 from rad_wrappers._io import atomic_write, atomic_write_json
+from rad_wrappers.ccer import CCER_REGRET, ENV_REWARD, NEIGHBOUR_REWARD_MIN
 from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
+from rad_wrappers.validation import check_int
 
 __all__ = ["CCERCallback", "RobustEvalCallback"]
 
@@ -65,9 +66,7 @@ class CCERCallback(BaseCallback):
 
     def __init__(self, log_freq: int | None = None, prefix: str = "ccer", verbose: int = 0) -> None:
         super().__init__(verbose)
-        if log_freq is not None and (isinstance(log_freq, bool) or not isinstance(log_freq, numbers.Integral) or log_freq < 1):
-            raise InvalidArgumentError(f"`log_freq` must be an int >= 1 or None, got {log_freq!r}", "log_freq")
-        self.log_freq = None if log_freq is None else int(log_freq)
+        self.log_freq = None if log_freq is None else check_int(log_freq, "log_freq", 1, meaning="vector steps between records, or None")
         self.prefix = str(prefix)
         self.last_record: dict[str, float] = {}
         self._reset_window()
@@ -88,12 +87,12 @@ class CCERCallback(BaseCallback):
             self._episode_regret = np.zeros(len(infos))
         for i, info in enumerate(infos):
             try:
-                regret = float(info["ccer_regret"])
-                self._minima.append(float(info["neighbour_reward_min"]))
-                self._rewards.append(float(info["env_reward"]))
+                regret = float(info[CCER_REGRET])
+                self._minima.append(float(info[NEIGHBOUR_REWARD_MIN]))
+                self._rewards.append(float(info[ENV_REWARD]))
             except KeyError:
                 raise InvalidArgumentError(
-                    f"CCERCallback reads info['ccer_regret'], info['neighbour_reward_min'] and info['env_reward'], "
+                    f"CCERCallback reads info[{CCER_REGRET!r}], info[{NEIGHBOUR_REWARD_MIN!r}] and info[{ENV_REWARD!r}], "
                     f"but env {i}'s info has {sorted(info)}: wrap the training env with rad_wrappers.CCERReward "
                     "(or RadPPO.wrap)",
                     "env",
@@ -193,11 +192,13 @@ class RobustEvalCallback(BaseCallback):
             names.append(pair[0])
         if len(set(names)) != len(names):
             raise InvalidArgumentError(f"attack names must be unique, got {names}", "attacks")
-        for arg, value in (("eval_freq", eval_freq), ("n_eval_episodes", n_eval_episodes)):
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-                raise InvalidArgumentError(f"`{arg}` must be an int >= 1, got {value!r}", arg)
+        check_int(eval_freq, "eval_freq", 1, meaning="calls between evaluations")
+        check_int(n_eval_episodes, "n_eval_episodes", 1, meaning="episodes per env and evaluation")
         if isinstance(criterion, str) and criterion not in _CRITERIA:
             raise UnknownChoiceError(f"unknown criterion {criterion!r}: choose one of {_CRITERIA} or pass a callable", "criterion")
+        if max_episode_steps is not None:
+            max_episode_steps = check_int(max_episode_steps, "max_episode_steps", 1, meaning="a cap on each episode's steps, or None")
+        check_int(seed, "seed", 0, meaning="the first episode's reset seed")
         if not isinstance(criterion, str) and not callable(criterion):
             raise InvalidArgumentError(f"`criterion` must be 'worst', 'mean' or a callable, got {criterion!r}", "criterion")
         if make_env is not None and not callable(make_env):

@@ -39,9 +39,11 @@ from rad_wrappers import _core
 from rad_wrappers._io import atomic_write, atomic_write_json, atomic_write_text
 from rad_wrappers.adversary import AdversaryEnv, check_weights, write_description
 from rad_wrappers.attacks.base import Attack, derive_seed
+from rad_wrappers.ccer import CCER_REGRET, ENV_REWARD
 from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError, UnknownChoiceError
 from rad_wrappers.neighbourhood import resolve_seed
 from rad_wrappers.oracles.base import RewardOracle
+from rad_wrappers.validation import check_int, check_real
 from rad_wrappers.victims import RandomVictim
 
 __all__ = ["level_weights", "default_oracle", "LevelRegret", "CHT", "CHTConfig", "AGENTS", "KINDS", "DEFAULT_KIND"]
@@ -69,9 +71,8 @@ def level_weights(k: int) -> np.ndarray:
         >>> [round(float(w), 3) for w in level_weights(4)]
         [0.077, 0.231, 0.346, 0.346]
     """
-    if isinstance(k, bool) or not isinstance(k, numbers.Integral):
-        raise InvalidArgumentError(f"`k` must be an int level >= 1, got {k!r}", "k")
-    return np.asarray(_core.poisson_level_weights(int(k)), dtype=np.float64)
+    k = check_int(k, "k", 1, meaning="a level")  # the upper bound is the Rust core's
+    return np.asarray(_core.poisson_level_weights(k), dtype=np.float64)
 
 
 def default_oracle(env: gym.Env[Any, Any], seed: int | None = None, **kwargs: Any) -> RewardOracle:
@@ -253,8 +254,8 @@ class LevelRegret(gym.Wrapper[np.ndarray, Any, np.ndarray, Any], gym.utils.Recor
         self._true = np.asarray(obs)
         self._seen = self._perturb(self._true)
         info = dict(info)
-        info["env_reward"] = reward
-        info["ccer_regret"] = regret
+        info[ENV_REWARD] = reward
+        info[CCER_REGRET] = regret
         info["adversary_level"] = self.level
         info["true_obs"] = self._true
         out = regret if self.output == "regret" else reward
@@ -304,12 +305,6 @@ _TAG_AGENT, _TAG_ADVERSARY, _TAG_RANDOM_VICTIM, _TAG_CROSSPLAY, _TAG_CROSSPLAY_A
 
 def _seed_of(seed: int, *tags: int) -> int:
     return derive_seed(seed, *tags) % _SEED_MOD
-
-
-def _positive(value: Any, arg: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise InvalidArgumentError(f"`{arg}` must be an int >= 1, got {value!r}", arg)
-    return int(value)
 
 
 def _option(name: str) -> str:
@@ -418,11 +413,8 @@ class CHT:
             raise UnknownChoiceError(
                 f"unknown adversary kind {kind!r}: choose one of {KINDS} (a director adversary needs the live agent's gradients)", "kind"
             )
-        levels = _positive(levels, "levels")
-        if levels > int(_core.MAX_LEVELS):
-            raise InvalidArgumentError(f"`levels` is {levels}: pass at most {_core.MAX_LEVELS}", "levels")
-        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-            raise InvalidArgumentError(f"`seed` must be an int >= 0, got {seed!r}", "seed")
+        levels = check_int(levels, "levels", 1, int(_core.MAX_LEVELS))
+        seed = check_int(seed, "seed", 0)
         self.agent_recipe: dict[str, Any] = load_recipe(env_id, agent, overrides=list(agent_overrides or []))
         adversary_recipe, from_yaml = _adversary_recipe(env_id, kind, list(adversary_overrides or []))
         self.adversary_recipe: dict[str, Any] = adversary_recipe
@@ -436,13 +428,12 @@ class CHT:
                 eps = float(design) if design is not None else float(self.agent_recipe["ccer"]["eps"])
         finally:
             probe.close()
-        if isinstance(eps, bool) or not isinstance(eps, numbers.Real) or not (0 < float(eps) < math.inf):
-            raise InvalidArgumentError(f"`eps` must be a finite number > 0, got {eps!r}", "eps")
+        eps = check_real(eps, "eps", 0.0, low_open=True, meaning="the perturbation radius")
         adv_steps = self.adversary_recipe.get("timesteps", 10_000) if adversary_timesteps is None else adversary_timesteps
         self.config: CHTConfig = CHTConfig(
             env=env_id, agent=agent, levels=levels, eps=float(eps), kind=kind,
-            agent_timesteps=_positive(agent_timesteps, "agent_timesteps"),
-            adversary_timesteps=_positive(adv_steps, "adversary_timesteps"), episodes=_positive(episodes, "episodes"),
+            agent_timesteps=check_int(agent_timesteps, "agent_timesteps", 1),
+            adversary_timesteps=check_int(adv_steps, "adversary_timesteps", 1), episodes=check_int(episodes, "episodes", 1),
             seed=int(seed), agent_overrides=list(agent_overrides or []), adversary_overrides=list(adversary_overrides or []),
         )  # fmt: skip
         self.out: pathlib.Path = pathlib.Path(out)
@@ -616,7 +607,7 @@ class CHT:
                         action, _ = model.predict(obs, deterministic=True)
                         action = int(action) if isinstance(base.action_space, gym.spaces.Discrete) else action
                     obs, _, terminated, truncated, info = env.step(action)
-                    total += float(info["env_reward"])
+                    total += float(info[ENV_REWARD])
                     done = terminated or truncated
                 returns.append(total)
         finally:

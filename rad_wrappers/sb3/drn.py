@@ -37,7 +37,9 @@ from typing import Any, ClassVar, TypeVar
 import gymnasium as gym
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3 import DQN
+from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
 from stable_baselines3.common.vec_env import VecEnv
@@ -45,7 +47,9 @@ from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MultiInputPolic
 from torch.nn import functional as F
 
 from rad_wrappers.ccer import CCERReward
-from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
+from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError
+from rad_wrappers.sb3._saved import check_saved_model
+from rad_wrappers.validation import check_choice
 
 __all__ = ["RadDRN", "RegretMlpPolicy", "RegretCnnPolicy", "RegretMultiInputPolicy"]
 
@@ -57,8 +61,13 @@ VECTOR_NET_ARCH = [64]
 
 
 class _ArgminRegret:
-    """Greedy action of a q-regret network: the action of least regret."""
+    """Greedy action of a q-regret network: the action of least regret.
 
+    ``argmin_policy = True`` tells :func:`rad_wrappers.victims.from_sb3` (and anything else that scores
+    a DQN policy's network) that the greedy action is the ``argmin``, not SB3's ``argmax``.
+    """
+
+    argmin_policy: ClassVar[bool] = True
     q_net: Any
 
     def _predict(self, obs: PyTorchObs, deterministic: bool = True) -> th.Tensor:
@@ -79,6 +88,17 @@ class RegretMultiInputPolicy(_ArgminRegret, MultiInputPolicy):
 
 def _is_image_policy(policy: Any) -> bool:
     return policy == "CnnPolicy" or (isinstance(policy, type) and issubclass(policy, CnnPolicy))
+
+
+def _check_discrete_actions(env: Any) -> None:
+    """A :class:`SpaceNotSupportedError` naming the env's action space unless it is Discrete (SB3's DQN asserts)."""
+    space = getattr(env, "action_space", None)
+    if space is not None and not isinstance(space, spaces.Discrete):
+        raise SpaceNotSupportedError(
+            f"RadDRN picks argmin over a Discrete action set, but the env's action space is {space}: "
+            "for continuous (Box) actions use RAD-PPO (rad_wrappers.sb3.RadPPO, `rad train --algo rad-ppo`)",
+            "env",
+        )
 
 
 def regret_outputs(env: VecEnv) -> list[str | None]:
@@ -125,8 +145,10 @@ class RadDRN(DQN):
         policy_kwargs: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> None:
-        if loss not in _LOSSES:
-            raise UnknownChoiceError(f"unknown loss {loss!r}: choose one of {_LOSSES}", "loss")
+        check_choice(loss, "loss", _LOSSES)
+        if env is not None:
+            env = maybe_make_env(env, kwargs.get("verbose", 0))
+            _check_discrete_actions(env)
         policy_kwargs = dict(policy_kwargs or {})
         if not _is_image_policy(policy):
             policy_kwargs.setdefault("net_arch", list(VECTOR_NET_ARCH))
@@ -167,8 +189,18 @@ class RadDRN(DQN):
                 "env",
             )
 
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfRadDRN], path: Any, env: GymEnv | None = None, device: th.device | str = "auto", **kwargs: Any
+    ) -> SelfRadDRN:
+        """SB3's ``load``, after checking that ``path`` is an intact zip written by a RadDRN
+        (:class:`~rad_wrappers.error.InvalidArgumentError` naming the path and what it holds otherwise)."""
+        check_saved_model(path, "RadDRN")
+        return super().load(path, env=env, device=device, **kwargs)
+
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         """SB3's ``set_env``, checking that the new env pays the regret."""
+        _check_discrete_actions(env)
         super().set_env(env, force_reset=force_reset)
         self._check_regret_env(self.env)
 

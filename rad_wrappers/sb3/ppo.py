@@ -26,12 +26,18 @@ Where the regret comes from (``regret_source``):
   returns SB3 logs, is the env's own reward.
 - ``"qproxy"``: the env is the plain env and the minimum reward comes from a learned
   worst-case Q proxy, :class:`~rad_wrappers.sb3.qproxy.QProxyOracle` (how the authors' released
-  MuJoCo code estimates it); see that module for the estimate.
+  MuJoCo code estimates it); see that module for the estimate. RAD-PPO wraps its env in
+  :class:`~rad_wrappers.sb3.qproxy.QProxyRegret`, which writes the proxy's regret into ``info``
+  as the CCER wrapper does, and adds a :class:`~rad_wrappers.sb3.qproxy.QProxyCallback` that fits
+  the proxy on each rollout.
+
+Either way RAD-PPO reads the regret from ``info`` only (one route): PPO's own
+``collect_rollouts`` runs on the env seen through a thin reader that stores each step's
+``info["ccer_regret"]`` and the CCER critic's value in the rollout buffer.
 """
 
 from __future__ import annotations
 
-import numbers
 from typing import Any, ClassVar, Generator, NamedTuple, TypeVar
 
 import numpy as np
@@ -39,24 +45,28 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
 from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.torch_layers import create_mlp
-from stable_baselines3.common.type_aliases import GymEnv, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 from torch import nn
 from torch.nn import functional as F
 
-from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError, UnknownChoiceError
+from rad_wrappers.ccer import CCER_REGRET, ENV_REWARD
+from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError
+from rad_wrappers.sb3._saved import check_saved_model
+from rad_wrappers.validation import check_choice, check_int, check_real
 
 __all__ = ["RadPPO", "CCERCritic", "RegretRolloutBuffer", "RegretRolloutBufferSamples"]
 
 SelfRadPPO = TypeVar("SelfRadPPO", bound="RadPPO")
 
 _REGRET_SOURCES = ("wrapper", "qproxy")
-_INFO_KEYS = ("env_reward", "ccer_regret")
+_INFO_KEYS = (ENV_REWARD, CCER_REGRET)
 
 
 # --------------------------------------------------------------------------- rollout buffer
@@ -128,6 +138,8 @@ class RegretRolloutBuffer(RolloutBuffer):
         super().__init__(*args, **kwargs)
 
     def reset(self) -> None:
+        #: The CCER critic's values at the observations after the last step (set while the rollout is read).
+        self.last_regret_values: th.Tensor | None = None
         shape = (self.buffer_size, self.n_envs)
         self.regrets = np.zeros(shape, dtype=np.float32)
         self.regret_values = np.zeros(shape, dtype=np.float32)
@@ -151,6 +163,18 @@ class RegretRolloutBuffer(RolloutBuffer):
         self.env_rewards[self.pos] = np.asarray(env_rewards, dtype=np.float64).reshape(self.n_envs)
         self.next_observations[self.pos] = np.asarray(next_obs).reshape((self.n_envs, *self.obs_shape))
         self.terminations[self.pos] = np.asarray(terminated, dtype=np.float32)
+
+    def compute_returns_and_advantage(self, last_values: th.Tensor, dones: np.ndarray) -> None:
+        """SB3's GAE on the reward, then :meth:`compute_regret_returns_and_advantage` with the CCER critic's
+        values after the last step (stored while RAD-PPO read the rollout)."""
+        super().compute_returns_and_advantage(last_values, dones)
+        if self.last_regret_values is None:
+            raise InvalidArgumentError(
+                "RegretRolloutBuffer holds no regrets for this rollout: it is filled by RadPPO's collect_rollouts, "
+                "which reads info['ccer_regret'] at every step; use it with RadPPO",
+                "rollout_buffer",
+            )
+        self.compute_regret_returns_and_advantage(self.last_regret_values, dones)
 
     def compute_regret_returns_and_advantage(self, last_regret_values: th.Tensor, dones: np.ndarray) -> None:
         """GAE on the regret (``regret_advantages``) and the critic's target ``regret_returns``."""
@@ -214,10 +238,59 @@ def _critic_seed(seed: int | None) -> int:
     return int(np.random.SeedSequence(entropy).generate_state(1, np.uint32)[0])
 
 
-def _check_number(value: Any, arg: str, low: float, meaning: str, high: float = float("inf")) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (low <= float(value) <= high):
-        raise InvalidArgumentError(f"`{arg}` must be a number in [{low}, {high}] ({meaning}), got {value!r}", arg)
-    return float(value)
+class _InfoRegret(VecEnvWrapper):
+    """RAD-PPO's view of its env during a rollout: each step's regret goes from ``info`` to the buffer.
+
+    PPO's own ``collect_rollouts`` steps this view. At each step it reads ``info["env_reward"]`` and
+    ``info["ccer_regret"]`` (:meth:`RadPPO._regret_from_infos`), stores the regret and the CCER
+    critic's value of the observation acted on in the :class:`RegretRolloutBuffer`, bootstraps a
+    time-limited episode's regret with the critic as PPO bootstraps its reward, and returns the
+    env's reward (at the scale PPO's critic learns) as the step's reward.
+    """
+
+    def __init__(self, venv: VecEnv, model: "RadPPO") -> None:
+        super().__init__(venv)
+        self.model = model
+        self._values: th.Tensor | None = None
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> Any:
+        self._values = None
+        return self.venv.reset()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+        self.venv.step_async(actions)
+
+    def _critic(self, obs: Any) -> th.Tensor:
+        with th.no_grad():
+            return self.model.ccer_critic(obs_as_tensor(obs, self.model.device))
+
+    def step_wait(self) -> VecEnvStepReturn:
+        model, buf = self.model, self.model.rollout_buffer
+        values = self._values if self._values is not None else self._critic(model._last_obs)
+        new_obs, rewards, dones, infos = self.venv.step_wait()
+        env_rewards, regrets = model._regret_from_infos(infos)
+        regrets = regrets.astype(np.float32)
+        for idx, done in enumerate(dones):
+            # A time limit is not a terminal state: bootstrap the regret as PPO bootstraps the reward (SB3 issue #633).
+            if done and infos[idx].get("terminal_observation") is not None and infos[idx].get("TimeLimit.truncated", False):
+                terminal_obs = model.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
+                with th.no_grad():
+                    regrets[idx] += model.gamma * float(model.ccer_critic(terminal_obs)[0])  # type: ignore[arg-type]
+        buf.add_regret(regrets, values)
+        if buf.keep_transitions:
+            next_obs = np.array(new_obs, copy=True)
+            terminated = np.zeros(len(dones), dtype=bool)
+            for idx, done in enumerate(dones):
+                if done:
+                    terminated[idx] = not infos[idx].get("TimeLimit.truncated", False)
+                    if infos[idx].get("terminal_observation") is not None:
+                        next_obs[idx] = infos[idx]["terminal_observation"]
+            buf.add_transition(self._actions, env_rewards, next_obs, terminated)  # type: ignore[arg-type]
+        self._values = self._critic(new_obs)
+        buf.last_regret_values = self._values
+        return new_obs, model._scaled_like_rewards(env_rewards).astype(np.float32), dones, infos
 
 
 class RadPPO(PPO):
@@ -237,7 +310,9 @@ class RadPPO(PPO):
             0 to ``w_max`` (1.0: the whole call, the authors' ``linear`` schedule; 0: constant ``w_max``).
         ccer_critic_arch: hidden widths of the CCER critic's MLP.
         qproxy: the :class:`~rad_wrappers.sb3.qproxy.QProxyOracle` to use with ``regret_source="qproxy"``;
-            ``None`` builds one from ``qproxy_kwargs`` for the env's spaces.
+            ``None`` builds one from ``qproxy_kwargs`` for the env's spaces. The env is then seen through
+            :class:`~rad_wrappers.sb3.qproxy.QProxyRegret` (``get_env()`` returns it) and ``learn`` runs a
+            :class:`~rad_wrappers.sb3.qproxy.QProxyCallback` first, which fits the proxy on each rollout.
         qproxy_kwargs: arguments of the proxy built when ``qproxy`` is ``None`` (``eps``, ``k``, ``hidden``, ...).
 
     Example:
@@ -293,16 +368,12 @@ class RadPPO(PPO):
         qproxy_kwargs: dict[str, Any] | None = None,
         _init_setup_model: bool = True,
     ) -> None:
-        if regret_source not in _REGRET_SOURCES:
-            raise UnknownChoiceError(f"unknown regret_source {regret_source!r}: choose one of {_REGRET_SOURCES}", "regret_source")
-        self.regret_source = regret_source
-        self.ccer_weight_max = _check_number(ccer_weight_max, "ccer_weight_max", 0.0, "the final weight of the CCER advantage")
-        self.ccer_weight_ramp = _check_number(ccer_weight_ramp, "ccer_weight_ramp", 0.0, "a fraction of training", 1.0)
-        if isinstance(ccer_critic_arch, (str, bytes)) or not all(
-            isinstance(h, numbers.Integral) and not isinstance(h, bool) and h > 0 for h in ccer_critic_arch
-        ):
+        self.regret_source = check_choice(regret_source, "regret_source", _REGRET_SOURCES)
+        self.ccer_weight_max = check_real(ccer_weight_max, "ccer_weight_max", 0.0, meaning="the final weight of the CCER advantage")
+        self.ccer_weight_ramp = check_real(ccer_weight_ramp, "ccer_weight_ramp", 0.0, 1.0, meaning="a fraction of training")
+        if isinstance(ccer_critic_arch, (str, bytes)) or not isinstance(ccer_critic_arch, (list, tuple)):
             raise InvalidArgumentError(f"`ccer_critic_arch` must be a list of positive layer widths, got {ccer_critic_arch!r}", "ccer_critic_arch")
-        self.ccer_critic_arch = [int(h) for h in ccer_critic_arch]
+        self.ccer_critic_arch = [check_int(h, "ccer_critic_arch", 1, meaning="each hidden layer's width") for h in ccer_critic_arch]
         self.qproxy = qproxy
         self.qproxy_kwargs = dict(qproxy_kwargs or {})
         policy_kwargs = dict(policy_kwargs or {})
@@ -378,6 +449,57 @@ class RadPPO(PPO):
             self.ccer_critic = CCERCritic(self.policy, self.ccer_critic_arch, self.lr_schedule(1.0)).to(self.device)
         if self.regret_source == "qproxy":
             self._setup_qproxy()
+            self._wrap_qproxy_env()
+
+    def _wrap_qproxy_env(self) -> None:
+        """With ``regret_source="qproxy"``: the env, seen through :class:`~rad_wrappers.sb3.qproxy.QProxyRegret`."""
+        from rad_wrappers.sb3.qproxy import QProxyRegret, find_qproxy_env
+
+        if self.env is not None and find_qproxy_env(self.env) is None:
+            self.env = QProxyRegret(self.env, self.qproxy, self._env_actions)
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        """SB3's ``set_env``; with ``regret_source="qproxy"`` the env is seen through the proxy's regret wrapper."""
+        super().set_env(env, force_reset=force_reset)
+        if self.regret_source == "qproxy":
+            self._wrap_qproxy_env()
+
+    def learn(
+        self: SelfRadPPO,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "PPO",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfRadPPO:
+        """PPO's ``learn``; with ``regret_source="qproxy"`` a :class:`~rad_wrappers.sb3.qproxy.QProxyCallback`
+        runs first among the callbacks and fits the proxy on every rollout."""
+        if self.regret_source == "qproxy":
+            from rad_wrappers.sb3.qproxy import QProxyCallback
+
+            if callback is None:
+                rest: list[BaseCallback] = []
+            elif isinstance(callback, list):
+                rest = list(callback)
+            elif isinstance(callback, BaseCallback):
+                rest = [callback]
+            else:
+                rest = [ConvertCallback(callback)]
+            callback = [QProxyCallback(), *rest]
+        return super().learn(
+            total_timesteps, callback=callback, log_interval=log_interval, tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps, progress_bar=progress_bar,
+        )  # fmt: skip
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfRadPPO], path: Any, env: GymEnv | None = None, device: th.device | str = "auto", **kwargs: Any
+    ) -> SelfRadPPO:
+        """SB3's ``load``, after checking that ``path`` is an intact zip written by a RadPPO
+        (:class:`~rad_wrappers.error.InvalidArgumentError` naming the path and what it holds otherwise)."""
+        check_saved_model(path, "RadPPO")
+        return super().load(path, env=env, device=device, **kwargs)
 
     def _setup_qproxy(self) -> None:
         from rad_wrappers.sb3.qproxy import QProxyOracle
@@ -436,8 +558,8 @@ class RadPPO(PPO):
         regrets = np.empty(len(infos), dtype=np.float64)
         for i, info in enumerate(infos):
             try:
-                rewards[i] = info["env_reward"]
-                regrets[i] = info["ccer_regret"]
+                rewards[i] = info[ENV_REWARD]
+                regrets[i] = info[CCER_REGRET]
             except KeyError:
                 missing = [key for key in _INFO_KEYS if key not in info]
                 raise InvalidArgumentError(
@@ -463,116 +585,18 @@ class RadPPO(PPO):
     def collect_rollouts(
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
     ) -> bool:
-        """PPO's rollout, plus the regret of each step and the CCER critic's value of each state."""
-        assert self._last_obs is not None, "No previous observation was provided"
-        assert isinstance(rollout_buffer, RegretRolloutBuffer)
-        self.policy.set_training_mode(False)
-        n_steps = 0
-        rollout_buffer.reset()
-        if self.use_sde:
-            self.policy.reset_noise(env.num_envs)
-        callback.on_rollout_start()
-
-        while n_steps < n_rollout_steps:
-            if self.use_sde and self.sde_sample_freq > 0 and n_steps % self.sde_sample_freq == 0:
-                self.policy.reset_noise(env.num_envs)
-            with th.no_grad():
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
-                actions, values, log_probs = self.policy(obs_tensor)
-                regret_values = self.ccer_critic(obs_tensor)
-            actions = actions.cpu().numpy()
-            clipped_actions = actions
-            if isinstance(self.action_space, spaces.Box):
-                if self.policy.squash_output:
-                    clipped_actions = self.policy.unscale_action(clipped_actions)
-                else:
-                    clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
-
-            new_obs, rewards, dones, infos = env.step(clipped_actions)
-            self.num_timesteps += env.num_envs
-            callback.update_locals(locals())
-            if not callback.on_step():
-                return False
-            self._update_info_buffer(infos, dones)
-            n_steps += 1
-
-            if self.regret_source == "wrapper":
-                env_rewards, regrets = self._regret_from_infos(infos)
-                env_rewards = self._scaled_like_rewards(env_rewards)
-            else:
-                env_rewards = np.asarray(rewards, dtype=np.float64)
-                regrets = self._qproxy_regrets(self._last_obs, clipped_actions)  # type: ignore[arg-type]
-                next_obs = np.array(new_obs, copy=True)
-                terminated = np.zeros(env.num_envs, dtype=bool)
-                for idx, done in enumerate(dones):
-                    if done:
-                        terminated[idx] = not infos[idx].get("TimeLimit.truncated", False)
-                        if infos[idx].get("terminal_observation") is not None:
-                            next_obs[idx] = infos[idx]["terminal_observation"]
-                rollout_buffer.add_transition(clipped_actions, env_rewards, next_obs, terminated)
-            step_rewards = env_rewards.astype(np.float32)
-            step_regrets = regrets.astype(np.float32)
-
-            if isinstance(self.action_space, spaces.Discrete):
-                actions = actions.reshape(-1, 1)
-
-            # A time limit is not a terminal state: bootstrap both critics (SB3 issue #633).
-            for idx, done in enumerate(dones):
-                if done and infos[idx].get("terminal_observation") is not None and infos[idx].get("TimeLimit.truncated", False):
-                    terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
-                    with th.no_grad():
-                        step_rewards[idx] += self.gamma * float(self.policy.predict_values(terminal_obs)[0])  # type: ignore[arg-type]
-                        step_regrets[idx] += self.gamma * float(self.ccer_critic(terminal_obs)[0])  # type: ignore[arg-type]
-
-            rollout_buffer.add_regret(step_regrets, regret_values)
-            rollout_buffer.add(
-                self._last_obs,  # type: ignore[arg-type]
-                actions,
-                step_rewards,
-                self._last_episode_starts,  # type: ignore[arg-type]
-                values,
-                log_probs,
+        """PPO's rollout, on ``env`` seen through :class:`_InfoRegret`: each step's ``info["ccer_regret"]``
+        and the CCER critic's value go to the buffer, and its regret GAE follows PPO's reward GAE."""
+        if not isinstance(rollout_buffer, RegretRolloutBuffer):
+            raise InvalidArgumentError(
+                f"RadPPO's rollout buffer must be a RegretRolloutBuffer, got {type(rollout_buffer).__name__}", "rollout_buffer"
             )
-            self._last_obs = new_obs  # type: ignore[assignment]
-            self._last_episode_starts = dones
-
-        with th.no_grad():
-            last_tensor = obs_as_tensor(new_obs, self.device)  # type: ignore[arg-type]
-            values = self.policy.predict_values(last_tensor)
-            last_regret_values = self.ccer_critic(last_tensor)
-        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
-        rollout_buffer.compute_regret_returns_and_advantage(last_regret_values=last_regret_values, dones=dones)
-        callback.update_locals(locals())
-        callback.on_rollout_end()
-        return True
-
-    def _qproxy_regrets(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """Regret of a vector step from the Q proxy (``regret_source="qproxy"``)."""
-        candidates = self.qproxy.admissible_actions(obs, self._env_actions)
-        return self.qproxy.regret(obs, actions, candidates)
-
-    def _update_qproxy(self) -> None:
-        """Fit the Q proxy on the rollout just collected (before the policy changes)."""
-        buf = self.rollout_buffer
-        flat = lambda x: x.reshape((buf.buffer_size * buf.n_envs, *x.shape[2:]))  # noqa: E731
-        obs, next_obs = flat(buf.observations), flat(buf.next_observations)
-        act_shape = tuple(self.action_space.shape or ())
-        actions = flat(buf.env_actions).reshape((-1, *act_shape))
-        if isinstance(self.action_space, spaces.Discrete):
-            actions = actions.reshape(-1).astype(np.int64)
-        candidates = self.qproxy.admissible_actions(next_obs, self._env_actions)
-        self.qproxy.update(
-            obs, actions, flat(buf.env_rewards), next_observations=next_obs, dones=flat(buf.terminations),
-            next_action_candidates=candidates,
-        )  # fmt: skip
-        self.logger.record("train/qproxy_loss", self.qproxy.last_loss)
+        return super().collect_rollouts(_InfoRegret(env, self), callback, rollout_buffer, n_rollout_steps)
 
     # ---------------------------------------------------------------- training
 
     def train(self) -> None:
         """PPO's update on ``norm(A) + w·norm(A^CCER)``, and a regression step of the CCER critic per minibatch."""
-        if self.regret_source == "qproxy":
-            self._update_qproxy()
         self.policy.set_training_mode(True)
         self.ccer_critic.train(True)
         self._update_learning_rate([self.policy.optimizer, self.ccer_critic.optimizer])

@@ -33,26 +33,36 @@ runs it over the neighbouring states with the action fixed; :meth:`QProxyOracle.
 :class:`~rad_wrappers.oracles.RewardOracle` answer, so the proxy can also score neighbour states
 for the wrapper (built with ``update_oracle=False``: the proxy learns by TD and needs the next
 state, which the wrapper's ``update`` does not pass).
+
+As a regret source the proxy is a wrapper and a callback, not a path inside an algorithm:
+:class:`QProxyRegret` (a vec env wrapper) writes its regret into every step's ``info`` under the
+keys :class:`~rad_wrappers.CCERReward` uses, and :class:`QProxyCallback` fits it on each rollout.
+``RadPPO(regret_source="qproxy")`` installs both; RAD-PPO itself reads the regret from ``info`` only.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-import numbers
 from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch
 from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, unwrap_vec_normalize
 from torch import nn
 
+from rad_wrappers.ccer import CCER_REGRET, ENV_REWARD, NEIGHBOUR_REWARD_MIN
 from rad_wrappers.error import InvalidArgumentError, OracleError, ShapeError, SpaceNotSupportedError
 from rad_wrappers.neighbourhood import NeighbourhoodSampler, resolve_seed
 from rad_wrappers.oracles.base import RewardOracle
 from rad_wrappers.oracles.learned import _ActionEncoder
+from rad_wrappers.validation import check_int, check_real
 
-__all__ = ["QProxyOracle"]
+__all__ = ["QProxyOracle", "QProxyRegret", "QProxyCallback", "find_qproxy_env"]
 
 _OBS_STD_FLOOR = 1e-2
 _OBS_CLIP = 10.0
@@ -98,7 +108,8 @@ class _ProxyModule(nn.Module):
                     nn.init.uniform_(module.bias, -bound, bound, generator=gen)
         self.target = copy.deepcopy(self.online)
         self.target.requires_grad_(False)
-        # Running moments over every transition seen (Chan's update), saved with the weights.
+        # Running moments over every transition seen (SB3's RunningMeanStd), saved with the weights:
+        # the observations' mean and sum of squared deviations, and the rewards' second moment.
         self.register_buffer("count", torch.zeros((), dtype=torch.float64))
         self.register_buffer("n_updates", torch.zeros((), dtype=torch.int64))
         self.register_buffer("obs_mean", torch.zeros(obs_dim, dtype=torch.float64))
@@ -110,30 +121,21 @@ class _ProxyModule(nn.Module):
 
     def observe_statistics(self, obs: np.ndarray, rewards: np.ndarray) -> None:
         """Fold a batch into the running moments and refresh the prediction statistics."""
-        n, old = float(len(obs)), float(self.count)
-        total = old + n
-        x = torch.from_numpy(obs).to(self.obs_mean)
-        batch_mean = x.mean(dim=0)
-        delta = batch_mean - self.obs_mean
-        self.obs_m2 += ((x - batch_mean) ** 2).sum(dim=0) + delta**2 * (old * n / total)
-        self.obs_mean += delta * (n / total)
-        r2 = float(np.mean(np.asarray(rewards, dtype=np.float64) ** 2))
-        self.reward_sq_mean.mul_(old / total).add_(r2 * n / total)
-        self.count.fill_(total)
-        self.obs_std.copy_(torch.clamp(torch.sqrt(self.obs_m2 / total), min=_OBS_STD_FLOOR))
-        self.reward_scale.fill_(max(math.sqrt(float(self.reward_sq_mean)), _REWARD_STD_FLOOR))
-
-
-def _check_int(value: Any, arg: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < minimum:
-        raise InvalidArgumentError(f"`{arg}` must be an int >= {minimum}, got {value!r}", arg)
-    return int(value)
-
-
-def _check_real(value: Any, arg: str, low: float, high: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (low <= float(value) <= high):
-        raise InvalidArgumentError(f"`{arg}` must be a number in [{low}, {high}], got {value!r}", arg)
-    return float(value)
+        count = float(self.count)
+        obs_rms = RunningMeanStd(epsilon=0.0, shape=tuple(self.obs_mean.shape))
+        obs_rms.count, obs_rms.mean = count, self.obs_mean.cpu().numpy().copy()
+        obs_rms.var = self.obs_m2.cpu().numpy() / count if count > 0 else np.ones(obs_rms.mean.shape)
+        obs_rms.update(np.asarray(obs, dtype=np.float64))
+        # The reward scale is the root of the second moment: the running mean of the squared rewards.
+        sq_rms = RunningMeanStd(epsilon=0.0, shape=())
+        sq_rms.count, sq_rms.mean = count, np.asarray(float(self.reward_sq_mean))
+        sq_rms.update(np.asarray(rewards, dtype=np.float64).reshape(-1) ** 2)
+        self.count.fill_(float(obs_rms.count))
+        self.obs_mean.copy_(torch.from_numpy(np.asarray(obs_rms.mean, dtype=np.float64)))
+        self.obs_m2.copy_(torch.from_numpy(np.asarray(obs_rms.var * obs_rms.count, dtype=np.float64)))
+        self.reward_sq_mean.fill_(float(sq_rms.mean))
+        self.obs_std.copy_(torch.clamp(torch.from_numpy(np.sqrt(np.asarray(obs_rms.var, dtype=np.float64))), min=_OBS_STD_FLOOR))
+        self.reward_scale.fill_(max(math.sqrt(float(sq_rms.mean)), _REWARD_STD_FLOOR))
 
 
 class QProxyOracle(RewardOracle):
@@ -199,14 +201,14 @@ class QProxyOracle(RewardOracle):
         self.observation_space = observation_space
         self.action_space = action_space
         self.actions = _ActionEncoder(action_space)
-        self.gamma = _check_real(gamma, "gamma", 0.0, 1.0)
-        self.lr = _check_real(lr, "lr", 0.0, math.inf)
-        self.tau = _check_real(tau, "tau", 0.0, 1.0)
-        self.epochs = _check_int(epochs, "epochs", 1)
-        self.batch_size = _check_int(batch_size, "batch_size", 1)
+        self.gamma = check_real(gamma, "gamma", 0.0, 1.0, meaning="the discount of the worst-case Q")
+        self.lr = check_real(lr, "lr", 0.0, low_open=True, meaning="Adam's learning rate")
+        self.tau = check_real(tau, "tau", 0.0, 1.0, meaning="the target network's Polyak rate")
+        self.epochs = check_int(epochs, "epochs", 1, meaning="passes over each update batch")
+        self.batch_size = check_int(batch_size, "batch_size", 1, meaning="transitions per minibatch")
         if isinstance(hidden, (str, bytes)) or not isinstance(hidden, Sequence):
             raise InvalidArgumentError(f"`hidden` must be a sequence of layer widths such as (64, 64), got {hidden!r}", "hidden")
-        self.hidden = tuple(_check_int(h, "hidden", 1) for h in hidden)
+        self.hidden = tuple(check_int(h, "hidden", 1, meaning="each hidden layer's width") for h in hidden)
         self.seed = resolve_seed(seed)
         self.device = torch.device(device)
         self.obs_dim = int(np.prod(observation_space.shape))
@@ -295,8 +297,13 @@ class QProxyOracle(RewardOracle):
 
     def regret(self, observations: Any, actions: Any, candidates: Any) -> np.ndarray:
         """``R̂(z, a) − min_{ã ∈ {a} ∪ candidates} R̂(z, ã)``, ``[M]``, never negative."""
+        return self.regret_and_minimum(observations, actions, candidates)[0]
+
+    def regret_and_minimum(self, observations: Any, actions: Any, candidates: Any) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`regret` and the minimum it subtracts, ``min_{ã ∈ {a} ∪ candidates} R̂(z, ã)``, each ``[M]``."""
         own = self.rewards(observations, actions)
-        return own - np.minimum(own, self.min_rewards(observations, candidates))
+        low = np.minimum(own, self.min_rewards(observations, candidates))
+        return own - low, low
 
     # ---------------------------------------------------------------- learning
 
@@ -318,8 +325,8 @@ class QProxyOracle(RewardOracle):
 
         Raises:
             OracleError: without ``next_observations``, ``dones`` and ``next_action_candidates``
-                (the proxy learns by TD; :class:`~rad_wrappers.sb3.ppo.RadPPO` with
-                ``regret_source="qproxy"`` passes them).
+                (the proxy learns by TD; :class:`QProxyRegret` with :class:`QProxyCallback`, which
+                :class:`~rad_wrappers.sb3.ppo.RadPPO` with ``regret_source="qproxy"`` installs, passes them).
         """
         if next_observations is None or dones is None or next_action_candidates is None:
             raise OracleError(
@@ -373,3 +380,153 @@ class QProxyOracle(RewardOracle):
             f"QProxyOracle(hidden={self.hidden}, gamma={self.gamma}, eps={self.sampler!r}, tau={self.tau}, "
             f"n_updates={self.n_updates}, seed={self.seed})"
         )
+
+
+
+# --------------------------------------------------------------------------- the proxy as a regret source
+
+
+class QProxyRegret(VecEnvWrapper):
+    """A vec env whose every step's ``info`` carries the Q proxy's regret, as :class:`~rad_wrappers.CCERReward`'s does.
+
+    After each step it writes ``info["ccer_regret"]`` (:meth:`QProxyOracle.regret` of the observation
+    acted on, the action taken and the actions the neighbourhood can induce under ``act``),
+    ``info["neighbour_reward_min"]`` (the minimum it subtracts) and ``info["env_reward"]`` (the env's
+    reward, before any ``VecNormalize`` beneath), so RAD-PPO, :class:`~rad_wrappers.sb3.CCERCallback`
+    or any reader of the CCER infos takes the proxy's regret the one way they take the wrapper's.
+    It also keeps the transitions since the last :meth:`fit` (what the proxy learns from by TD);
+    :class:`QProxyCallback` calls :meth:`fit` at the end of each rollout.
+
+    Args:
+        venv: the training vec env (the proxy sees what the agent sees, normalised or not).
+        proxy: the :class:`QProxyOracle`.
+        act: the policy's deterministic actions, as the env takes them, of a batch of observations
+            (``RadPPO._env_actions``); ``None`` until :class:`QProxyCallback` sets it from the model.
+    """
+
+    def __init__(self, venv: VecEnv, proxy: QProxyOracle, act: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+        if not isinstance(proxy, QProxyOracle):
+            raise InvalidArgumentError(f"`proxy` must be a QProxyOracle, got {type(proxy).__name__}", "proxy")
+        if act is not None and not callable(act):
+            raise InvalidArgumentError(f"`act` must map a batch of observations to actions, got {type(act).__name__}", "act")
+        super().__init__(venv)
+        self.proxy = proxy
+        self.act = act
+        self._last_obs: Any = None
+        self._actions: np.ndarray | None = None
+        self._steps: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def reset(self) -> Any:
+        self._last_obs = self.venv.reset()
+        return self._last_obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.array(actions, copy=True)
+        self.venv.step_async(actions)
+
+    def _policy(self) -> Callable[[np.ndarray], np.ndarray]:
+        if self.act is None:
+            raise InvalidArgumentError(
+                "QProxyRegret needs the policy's actions (`act`) to find the actions a perturbation can induce: "
+                "pass act=, or train with RadPPO(regret_source='qproxy') or a QProxyCallback, which set it",
+                "act",
+            )
+        return self.act
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._last_obs is None or self._actions is None:
+            raise InvalidArgumentError("QProxyRegret: call reset() before step()", "env")
+        obs, rewards, dones, infos = self.venv.step_wait()
+        last, actions = self._last_obs, self._actions
+        candidates = self.proxy.admissible_actions(last, self._policy())
+        regrets, minima = self.proxy.regret_and_minimum(last, actions, candidates)
+        vec_normalize = unwrap_vec_normalize(self.venv)
+        raw = vec_normalize.get_original_reward() if vec_normalize is not None and vec_normalize.norm_reward else rewards
+        next_obs = np.array(obs, copy=True)
+        terminated = np.zeros(self.num_envs, dtype=np.float64)
+        for i, info in enumerate(infos):
+            info[CCER_REGRET] = float(regrets[i])
+            info[NEIGHBOUR_REWARD_MIN] = float(minima[i])
+            info[ENV_REWARD] = float(np.asarray(raw).reshape(-1)[i])
+            if dones[i]:
+                terminated[i] = 0.0 if info.get("TimeLimit.truncated", False) else 1.0
+                if info.get("terminal_observation") is not None:
+                    next_obs[i] = info["terminal_observation"]
+        dtype = self.proxy.observation_space.dtype
+        self._steps.append((np.asarray(last, dtype=dtype), actions, np.asarray(rewards, dtype=np.float64), next_obs.astype(dtype), terminated))
+        self._last_obs = obs
+        return obs, rewards, dones, infos
+
+    @property
+    def n_pending(self) -> int:
+        """Transitions kept since the last :meth:`fit` (or :meth:`discard`)."""
+        return len(self._steps) * self.num_envs
+
+    def discard(self) -> None:
+        """Forget the transitions kept since the last fit (a rollout cut short is not learned from)."""
+        self._steps = []
+
+    def fit(self) -> float:
+        """Fit the proxy on the transitions since the last fit (by TD, candidates under the current policy); the last loss."""
+        if not self._steps:
+            return float("nan")
+        obs, actions, rewards, next_obs, terminated = (np.concatenate(part) for part in zip(*self._steps))
+        self._steps = []
+        act_shape = self.proxy.actions.shape
+        actions = actions.reshape((-1, *act_shape))
+        if isinstance(self.proxy.action_space, spaces.Discrete):
+            actions = actions.reshape(-1).astype(np.int64)
+        candidates = self.proxy.admissible_actions(next_obs, self._policy())
+        self.proxy.update(obs, actions, rewards, next_observations=next_obs, dones=terminated, next_action_candidates=candidates)
+        return self.proxy.last_loss
+
+
+def find_qproxy_env(env: Any) -> QProxyRegret | None:
+    """The :class:`QProxyRegret` in a stack of vec env wrappers, or ``None``."""
+    while env is not None:
+        if isinstance(env, QProxyRegret):
+            return env
+        env = getattr(env, "venv", None)
+    return None
+
+
+class QProxyCallback(BaseCallback):
+    """Fits the training env's :class:`QProxyRegret` on each rollout (logged as ``train/qproxy_loss``).
+
+    At the start it gives the wrapper the model's deterministic actions if it has none; at each
+    rollout's start it forgets transitions of a rollout cut short; at each rollout's end, before the
+    policy changes, it fits the proxy on the rollout just collected.
+
+    Args:
+        env: the wrapper; ``None`` finds it in the model's training env.
+    """
+
+    def __init__(self, env: QProxyRegret | None = None, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.env = env
+
+    def _init_callback(self) -> None:
+        if self.env is None:
+            self.env = find_qproxy_env(self.training_env)
+        if self.env is None:
+            raise InvalidArgumentError(
+                "QProxyCallback fits a QProxyRegret, but the training env has none: wrap it with "
+                "QProxyRegret(venv, proxy) or train RadPPO(regret_source='qproxy')",
+                "env",
+            )
+        if self.env.act is None:
+            act = getattr(self.model, "_env_actions", None)
+            if act is None:
+                raise InvalidArgumentError("QProxyCallback: pass the policy's actions to QProxyRegret(act=...)", "act")
+            self.env.act = act
+
+    def _on_rollout_start(self) -> None:
+        assert self.env is not None
+        self.env.discard()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        assert self.env is not None
+        self.logger.record("train/qproxy_loss", self.env.fit())

@@ -38,7 +38,6 @@ from __future__ import annotations
 import importlib
 import io
 import json
-import numbers
 import pathlib
 import zipfile
 from typing import Any, SupportsFloat
@@ -53,7 +52,9 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 
 from rad_wrappers.ccer import CCERReward
 from rad_wrappers.error import InvalidArgumentError
+from rad_wrappers.sb3._saved import check_saved_model
 from rad_wrappers.sb3.drn import VECTOR_NET_ARCH, RadDRN
+from rad_wrappers.validation import check_int
 
 __all__ = ["RadDRNUtility", "PolicyChoice", "ChoiceDQN", "VALUE_CHOICE", "REGRET_CHOICE"]
 
@@ -182,7 +183,11 @@ class RadDRNUtility:
         chooser: the SB3 DQN over ``{0: argmax Q, 1: argmin δ}``; its logger, callbacks and
             ``num_timesteps`` are SB3's.
         env: the :class:`PolicyChoice` meta-env it trains on.
+        policy_chooser: ``True``: it picks, per observation, which of two models acts
+            (:func:`rad_wrappers.victims.from_sb3` reads this flag and gives a ``UtilityVictim``).
     """
+
+    policy_chooser: bool = True
 
     def __init__(
         self,
@@ -303,7 +308,12 @@ class RadDRNUtility:
 
     @classmethod
     def load(cls, path: str | pathlib.Path, env: gym.Env[Any, Any] | None = None, device: str = "auto") -> RadDRNUtility:
-        """Loads :meth:`save`'s zip; pass ``env`` (wrapped for the utility) to train on."""
+        """Loads :meth:`save`'s zip; pass ``env`` (wrapped for the utility) to train on.
+
+        A missing, damaged or truncated file, or a zip another algorithm saved, gives an
+        :class:`~rad_wrappers.error.InvalidArgumentError` naming the path (and what it holds).
+        """
+        check_saved_model(path, "RadDRNUtility")
         path = pathlib.Path(path)
         if not path.exists() and path.with_suffix(".zip").exists():
             path = path.with_suffix(".zip")
@@ -340,8 +350,7 @@ class _Placeholder(gym.Env[Any, Any]):
 
 
 def _check_n_episodes(n_episodes: Any) -> None:
-    if isinstance(n_episodes, bool) or not isinstance(n_episodes, numbers.Integral) or n_episodes < 1:
-        raise InvalidArgumentError(f"`n_episodes` must be an int >= 1 (the paper uses 500), got {n_episodes!r}", "n_episodes")
+    check_int(n_episodes, "n_episodes", 1, meaning="the training budget in episodes; the paper uses 500")
 
 
 def _check_utility_env(env: Any) -> None:
