@@ -47,3 +47,27 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
 def atomic_write_json(path: str | os.PathLike[str], data: Any) -> None:
     """``data`` as indented JSON, written atomically."""
     atomic_write_text(path, json.dumps(data, indent=2, default=str))
+
+
+def check_output_dir(path: str | os.PathLike[str], arg: str = "out") -> None:
+    """Refuses, before any work, an output folder that could not be written: ``path`` (or the nearest
+    folder above it that exists, when it is still to be created) must be a writable folder.
+
+    Raises:
+        InvalidArgumentError: ``path`` is a file, lies under a file, or is not writable (``err.arg`` is ``arg``).
+    """
+    from rad_wrappers.error import InvalidArgumentError
+
+    option = "--" + arg.replace("_", "-")
+    if not isinstance(path, (str, os.PathLike)) or not os.fspath(path):
+        raise InvalidArgumentError(f"{option} must be a folder path, got {path!r}", arg)
+    target = os.path.abspath(os.fspath(path))
+    if os.path.exists(target) and not os.path.isdir(target):
+        raise InvalidArgumentError(f"{option} {os.fspath(path)} is a file: {option} takes a folder (created if needed); pass another path", arg)
+    probe = target
+    while not os.path.exists(probe):
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe):
+        raise InvalidArgumentError(f"{option} {os.fspath(path)} cannot be created: {probe} is a file, not a folder; pass another path", arg)
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise InvalidArgumentError(f"{option} {os.fspath(path)}: {probe} is not writable; pass a folder you can write to", arg)

@@ -25,7 +25,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 import os
 import pathlib
 import shutil
@@ -43,13 +42,17 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
-from rad_wrappers._io import atomic_write, atomic_write_json, atomic_write_text
+from rad_wrappers._io import atomic_write, atomic_write_json, atomic_write_text, check_output_dir
 from rad_wrappers.adversary import AdversaryEnv, write_description
 from rad_wrappers.attacks.base import derive_seed
 from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError, UnknownChoiceError
 from rad_wrappers.harness import algo_class, algorithms, env_family, model_kwargs
 from rad_wrappers.harness.runs import vec_normalize_path
-from rad_wrappers.train import AGENTS_DIR, Checkpoints, Progress, _checkpoints, apply_overrides
+from rad_wrappers.train import (
+    AGENTS_DIR, Checkpoints, Progress, _check_kwarg, _checkpoints, algo_kwargs, apply_overrides, parse_override, steps_to_train,
+    load_checkpoint,
+)  # fmt: skip
+from rad_wrappers.validation import check_int, check_real
 
 __all__ = ["AttackTrainConfig", "attack_train", "attack_scan", "load_adversary_recipe", "infer_victim_algo", "main", "ALGOS", "KINDS"]
 
@@ -59,6 +62,46 @@ KINDS = ("neighbourhood", "continuous", "director")
 ENV_KEYS = ("radius_scale", "norm", "k", "sample_mode", "director_steps")
 #: Options that may differ between a run and its ``--resume``.
 _RESUMABLE = ("timesteps", "out", "checkpoint_freq")
+#: The resolved recipe's entries a ``--set`` may write (``algo`` is ``--algo``'s).
+RECIPE_KEYS = ("policy", "kwargs", "n_envs", "timesteps", "env", "scan", "normalize_reward")
+#: The ``env`` entries each kind reads (the others would be stored and ignored).
+KIND_ENV_KEYS = {
+    "neighbourhood": ("radius_scale", "norm", "k", "sample_mode"),
+    "continuous": ("radius_scale", "norm"),
+    "director": ("radius_scale", "norm", "director_steps"),
+}
+#: The ``scan`` entries (read with ``--scan`` only).
+SCAN_KEYS = ("learning_rates", "seeds", "episodes", "eval_seed", "t_adv")
+
+
+def check_adversary_overrides(kind: str, algo: str, overrides: list[str] | None) -> None:
+    """Refuses a ``--set`` that ``rad attack-train`` would store and never read: an unknown entry, an ``env``
+    entry the kind does not read, ``n_envs`` for a DQN, a ``kwargs`` key the adversary's class does not take."""
+    for item in overrides or []:
+        parts, value = parse_override(item)
+        top, key = parts[0], ".".join(parts)
+        if top == "algo":
+            raise InvalidArgumentError(f"--set {key}: the adversary's algorithm is --algo {{dqn,ppo}}", "set")
+        if top not in RECIPE_KEYS:
+            raise InvalidArgumentError(
+                f"--set {key}: {top!r} is not an adversary recipe entry; they are {', '.join(RECIPE_KEYS)} (e.g. --set kwargs.learning_rate=1e-3)",
+                "set",
+            )
+        if top == "n_envs" and algo != "ppo":
+            raise InvalidArgumentError(f"--set {key}: n_envs applies to --algo ppo, not {algo} (a DQN adversary trains on one env)", "set")
+        if top == "env" and (len(parts) != 2 or parts[1] not in KIND_ENV_KEYS[kind]):
+            raise InvalidArgumentError(f"--set {key}: --kind {kind} reads the env entries {', '.join(KIND_ENV_KEYS[kind])}", "set")
+        if top == "scan" and (len(parts) != 2 or parts[1] not in SCAN_KEYS):
+            raise InvalidArgumentError(f"--set {key}: the scan entries are {', '.join(SCAN_KEYS)} (with --scan)", "set")
+        if top == "kwargs" and len(parts) >= 2:
+            accepted = algo_kwargs(algo)
+            if parts[1] not in accepted:
+                name = algo_class(algo).__name__
+                raise InvalidArgumentError(f"--set {key}: {name} has no argument {parts[1]!r}; its kwargs are {', '.join(sorted(accepted))}", "set")
+            if len(parts) == 2:
+                _check_kwarg(algo, parts[1], accepted[parts[1]], value)
+        if top in ("n_envs", "timesteps") and len(parts) == 1:
+            check_int(value, f"--set {top}", 1)
 
 
 # -- recipes ----------------------------------------------------------------------
@@ -107,6 +150,7 @@ def load_adversary_recipe(env_id: str, kind: str, algo: str | None = None, path:
         "scan": dict(section.get("scan", {}) or {}),
         **algo_section,
     }
+    check_adversary_overrides(kind, algo, overrides)
     recipe = apply_overrides(recipe, overrides)
     unknown = sorted(set(recipe["env"]) - set(ENV_KEYS))
     if unknown:
@@ -240,11 +284,8 @@ def _resolve(cfg: AttackTrainConfig) -> AttackTrainConfig:
         raise InvalidArgumentError(f"--algo {algo} but the recipe given is for {recipe['algo']}: resolve it with load_adversary_recipe", "algo")
     if algo == "dqn" and cfg.kind != "neighbourhood":
         raise InvalidArgumentError(f"--algo dqn cannot drive --kind {cfg.kind} (continuous actions): use --algo ppo", "kind")
-    timesteps = int(cfg.timesteps if cfg.timesteps is not None else recipe["timesteps"])
-    if timesteps < 1:
-        raise InvalidArgumentError(f"--timesteps must be >= 1, got {timesteps}", "timesteps")
-    if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int) or cfg.seed < 0:
-        raise InvalidArgumentError(f"--seed must be an int >= 0, got {cfg.seed!r}", "seed")
+    timesteps = check_int(cfg.timesteps if cfg.timesteps is not None else recipe["timesteps"], "timesteps", 1, meaning="adversary env steps")
+    check_int(cfg.seed, "seed", 0, maximum=2**32 - 1, meaning="numpy's seeds are 32-bit")
     victim_eps = cfg.victim_eps if cfg.victim_eps is not None else _victim_eps(victim)
     eps = cfg.eps
     if eps is None:
@@ -253,19 +294,15 @@ def _resolve(cfg: AttackTrainConfig) -> AttackTrainConfig:
                 f"--eps is needed: --victim {victim} has no rad train config.json to read its training eps from", "eps"
             )
         eps = float(recipe["env"].get("radius_scale", 1.2)) * victim_eps
-    if isinstance(eps, bool) or not isinstance(eps, (int, float)) or not math.isfinite(eps) or eps <= 0:
-        raise InvalidArgumentError(f"--eps must be a finite number > 0, got {eps!r}", "eps")
+    eps = check_real(eps, "eps", 0.0, low_open=True, meaning="the attack radius")
     vec_normalize = cfg.vec_normalize
     if vec_normalize is None and _victim_run_config(pathlib.Path(victim)) is not None:
         # A rad train victim trained under VecNormalize: its statistics sit in its run directory.
         vec_normalize = vec_normalize_path(victim)
     if vec_normalize is not None and not os.path.isfile(vec_normalize):
         raise InvalidArgumentError(f"--vec-normalize {vec_normalize} is not a file: pass the .pkl written by VecNormalize.save", "vec_normalize")
-    if cfg.checkpoint_freq < 1:
-        raise InvalidArgumentError(f"--checkpoint-freq must be >= 1, got {cfg.checkpoint_freq}", "checkpoint_freq")
-    out = pathlib.Path(cfg.out)
-    if out.exists() and not out.is_dir():
-        raise InvalidArgumentError(f"--out {out} is a file: pass a directory for the run", "out")
+    check_int(cfg.checkpoint_freq, "checkpoint_freq", 1, meaning="steps between checkpoints")
+    check_output_dir(cfg.out, "out")
     return AttackTrainConfig(
         victim=victim, env=cfg.env, kind=cfg.kind, algo=algo, victim_algo=victim_algo, eps=float(eps), timesteps=timesteps,
         seed=int(cfg.seed), out=os.fspath(cfg.out), recipe=recipe, checkpoint_freq=int(cfg.checkpoint_freq),
@@ -277,6 +314,9 @@ def _check_resume(cfg: AttackTrainConfig, out: pathlib.Path, resume: bool) -> No
     """Refuses to overwrite a run, and to resume one with other options."""
     path = out / "config.json"
     if not path.is_file():
+        if resume:
+            what = "does not exist" if not out.exists() else "holds no rad attack-train run (no config.json)"
+            raise InvalidArgumentError(f"--out {out} {what}, so there is nothing to resume: drop --resume to start a fresh run there", "resume")
         return
     if not resume:
         raise InvalidArgumentError(f"--out {out} holds a run already: pass --resume to continue it, or another --out", "out")
@@ -408,7 +448,7 @@ def attack_train(cfg: AttackTrainConfig, resume: bool = False, progress: bool = 
         stats = ckpt_dir / f"reward_norm_{step}.pkl"
         if isinstance(venv, VecNormalize) and stats.is_file():
             venv = VecNormalize.load(str(stats), cast(VecNormalize, venv).venv)
-        model = cls.load(path, env=venv, device="cpu", tensorboard_log=tb)
+        model = load_checkpoint(cls, path, venv, tb)
         replay = ckpt_dir / f"replay_{step}.pkl"
         if isinstance(model, OffPolicyAlgorithm) and replay.is_file():
             model.load_replay_buffer(replay)
@@ -416,8 +456,9 @@ def attack_train(cfg: AttackTrainConfig, resume: bool = False, progress: bool = 
         model = cls(cfg.recipe.get("policy", "MlpPolicy"), venv, seed=cfg.seed, tensorboard_log=tb, verbose=0, device="cpu", **model_kwargs(cfg.recipe["kwargs"]))
     checkpoints = _Checkpoints(ckpt_dir, cfg.checkpoint_freq)
     callbacks: list[BaseCallback] = [checkpoints]
+    total = steps_to_train(model, cfg.timesteps)
     if progress:
-        callbacks.append(Progress(cfg.timesteps))
+        callbacks.append(Progress(total))
     if callback is not None:
         callbacks.append(callback)
     remaining = cfg.timesteps - model.num_timesteps
@@ -425,8 +466,11 @@ def attack_train(cfg: AttackTrainConfig, resume: bool = False, progress: bool = 
         if remaining > 0:
             name = f"adversary-{cfg.kind}-{cfg.algo}"
             model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=not found, tb_log_name=name)
-    except KeyboardInterrupt:
-        checkpoints.save_on_interrupt()
+    except KeyboardInterrupt as interrupt:
+        interrupt.checkpoint = checkpoints.save_on_interrupt() if getattr(checkpoints, "model", None) is not None else None  # type: ignore[attr-defined]
+        interrupt.step = int(model.num_timesteps)  # type: ignore[attr-defined]
+        interrupt.checkpoint_freq = cfg.checkpoint_freq  # type: ignore[attr-defined]
+        interrupt.checkpoint_dir = str(ckpt_dir)  # type: ignore[attr-defined]
         raise
     finally:
         venv.close()

@@ -52,9 +52,9 @@ def _int_at_least(low: int, what: str) -> Callable[[str], int]:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{what} must be an integer >= {low}, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"--{what} must be >= {low} (an integer), got {text!r}") from None
         if value < low:
-            raise argparse.ArgumentTypeError(f"{what} must be an integer >= {low}, got {value}")
+            raise argparse.ArgumentTypeError(f"--{what} must be >= {low} (an integer), got {value}")
         return value
 
     return parse
@@ -88,11 +88,49 @@ def _first_paragraph(module: str) -> str:
 
 def _option(err: Any, options: dict[str, str]) -> str:
     """The message of a RadError, prefixed with the option its ``arg`` names when it names one."""
-    option = options.get(getattr(err, "arg", None) or "")
+    arg = getattr(err, "arg", None) or ""
+    option = options.get(arg) or (arg if arg.startswith("--") and " " not in arg else None)
     return f"argument {option}: {err}" if option else str(err)
 
 
+class _Notes:
+    """While a command runs, its warnings (a PPO total rounded up to whole rollouts, a resumed run's new
+    total) print as ``warning: <message>`` lines on stderr instead of Python's ``file:line: Category`` form.
+    Only the format changes: filters and ``warnings.catch_warnings(record=True)`` see them as before."""
+
+    def __enter__(self) -> "_Notes":
+        import warnings
+
+        self._format = warnings.formatwarning
+
+        def format(message: Any, category: Any, filename: str, lineno: int, line: Any = None) -> str:
+            return f"warning: {message}\n"
+
+        warnings.formatwarning = format
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        import warnings
+
+        warnings.formatwarning = self._format
+
+
+def _not_for(parser: argparse.ArgumentParser, given: list[tuple[str, bool]], users: str, what: str) -> None:
+    """``parser.error`` for the first option in ``given`` that was passed although only ``users`` read it."""
+    for flag, passed in given:
+        if passed:
+            parser.error(f"argument {flag}: applies to {users}, not {what}: drop it")
+
+
 # -- rad train ------------------------------------------------------------------------
+
+#: ``err.arg`` → the ``rad train`` option named in the message.
+_TRAIN_OPTIONS = {
+    "algo": "--algo", "env": "--env", "env_id": "--env", "timesteps": "--timesteps", "seed": "--seed", "out": "--out",
+    "resume": "--resume", "recipe": "--recipe", "set": "--set", "checkpoint_freq": "--checkpoint-freq",
+    "checkpoint-freq": "--checkpoint-freq", "value-model": "--value-model", "regret-model": "--regret-model",
+    "value_model": "--value-model", "regret_model": "--regret-model",
+}  # fmt: skip
 
 
 def _train_parser() -> argparse.ArgumentParser:
@@ -101,40 +139,66 @@ def _train_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rad train", description=_first_paragraph("rad_wrappers.train"))
     p.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
     p.add_argument("--env", required=True, help="a gymnasium env id (highway-env, MuJoCo, ALE/..., classic control, rad/...)")
-    p.add_argument("--timesteps", type=int, required=True, help="total env steps (episodes for rad-drn-util come from the recipe)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the model, the envs and the neighbourhoods")
+    p.add_argument("--timesteps", type=_int_at_least(1, "timesteps"), default=None,
+                   help="total env steps (required; not for rad-drn-util, which trains for the recipe's n_episodes episodes)")  # fmt: skip
+    p.add_argument("--seed", type=_int_at_least(0, "seed"), default=0, help="seed of the model, the envs and the neighbourhoods")
     p.add_argument("--out", required=True, help="run directory (config, checkpoints, tensorboard logs, final model)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --out from its newest checkpoint")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out (started with the same options) from its newest checkpoint")
     p.add_argument("--recipe", help="a YAML recipe instead of agents/<family>.yaml")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a recipe entry, e.g. kwargs.learning_rate=1e-4")
-    p.add_argument("--checkpoint-freq", type=int, default=10_000, help="steps between checkpoints")
+    p.add_argument("--checkpoint-freq", type=_int_at_least(1, "checkpoint-freq"), default=None, help="steps between checkpoints (default: 10000)")
     p.add_argument("--value-model", help="rad-drn-util: the trained DQN (final.zip)")
     p.add_argument("--regret-model", help="rad-drn-util: the trained RAD-DRN (final.zip)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
 
+def _saved(path: pathlib.Path) -> dict[str, Any]:
+    """The JSON object in ``path``, or ``{}`` when there is none (the command's own checks say why)."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
 def _train(argv: list[str] | None) -> int:
     import gymnasium as gym
 
-    from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
+    from rad_wrappers.error import RadError
     from rad_wrappers.train import TrainConfig, interrupted_message, load_recipe, train
 
     parser = _train_parser()
     args = parser.parse_args(argv)
+    if args.algo == "rad-drn-util":
+        _not_for(parser, [("--timesteps", args.timesteps is not None)], "every algorithm but rad-drn-util",
+                 "--algo rad-drn-util (it trains for the recipe's n_episodes episodes: --set n_episodes=N)")  # fmt: skip
+        _not_for(parser, [("--checkpoint-freq", args.checkpoint_freq is not None)], "every algorithm but rad-drn-util",
+                 "--algo rad-drn-util (it keeps no checkpoints)")  # fmt: skip
+    else:
+        if args.timesteps is None:
+            parser.error("argument --timesteps: --algo " + args.algo + " needs --timesteps N (total env steps)")
+        _not_for(parser, [("--value-model", args.value_model is not None), ("--regret-model", args.regret_model is not None)],
+                 "--algo rad-drn-util", f"--algo {args.algo}")  # fmt: skip
+    for item in args.set:
+        if item.split("=", 1)[0].strip().split(".")[0] == "timesteps":
+            parser.error("argument --set: timesteps is the rad bench budget table, which rad train does not read: "
+                         "pass --timesteps N (rad-drn-util: --set n_episodes=N)")  # fmt: skip
+    freq = args.checkpoint_freq
+    if freq is None:  # 10 000, or on --resume the run's own
+        freq = _saved(pathlib.Path(args.out) / "config.json").get("checkpoint_freq", 10_000) if args.resume else 10_000
     try:
-        if args.checkpoint_freq < 1:
-            raise InvalidArgumentError(f"--checkpoint-freq must be >= 1, got {args.checkpoint_freq}", "checkpoint-freq")
-        recipe = load_recipe(args.env, args.algo, args.recipe, args.set)
-        cfg = TrainConfig(args.algo, args.env, args.timesteps, args.seed, args.out, recipe, args.checkpoint_freq, args.value_model, args.regret_model)
-        summary = train(cfg, resume=args.resume, progress=not args.no_progress)
-    except (InvalidArgumentError, UnknownChoiceError) as e:
-        parser.error(str(e))
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: {interrupted_message(pathlib.Path(args.out) / 'checkpoints')}", file=sys.stderr)
+        with _Notes():
+            recipe = load_recipe(args.env, args.algo, args.recipe, args.set)
+            cfg = TrainConfig(args.algo, args.env, args.timesteps or 0, args.seed, args.out, recipe, freq, args.value_model, args.regret_model)
+            summary = train(cfg, resume=args.resume, progress=not args.no_progress)
+    except RadError as err:
+        parser.error(_option(err, _TRAIN_OPTIONS))
+    except KeyboardInterrupt as interrupt:
+        print(f"\ninterrupted: {interrupted_message(pathlib.Path(args.out) / 'checkpoints', interrupt)}", file=sys.stderr)
         raise SystemExit(130) from None
     except gym.error.Error as e:
-        parser.error(f"--env {args.env}: {e}")
+        parser.error(f"argument --env: {args.env}: {e}")
     print(json.dumps(summary, indent=2))
     return 0
 
@@ -148,15 +212,22 @@ _EVAL_OPTIONS = {
     "adversary": "--adversary", "adversary_algo": "--adversary-algo", "mode": "--adversary-mode", "path": "--adversary",
     "beta": "--beta", "fraction": "--budget", "budget": "--budget", "m": "--m", "n": "--n", "delta": "--delta",
     "max_sequences": "--max-sequences", "damage": "--damage", "steps": "--steps", "sgld_noise": "--sgld-noise",
-    "victim": "--model", "repeat": "--repeat",
+    "victim": "--model", "repeat": "--repeat", "out": "--out",
 }  # fmt: skip
 
-#: Which attacks take the attack options of the command line.
+#: ``rad eval``'s attack options (their ``args`` names) → the attacks that read them. Any of them given
+#: with another ``--attack`` would do nothing, so it is an error naming the option and its attacks.
 _ATTACK_OPTIONS = {
+    "eps": ("random", "fgsm", "pgd", "mad", "policy", "timed", "critical"),
+    "norm": ("random", "fgsm", "pgd", "mad", "policy", "timed", "critical"),
+    "t_adv": ("random", "fgsm", "pgd", "mad", "policy"),
     "steps": ("pgd", "mad", "timed", "critical"),
     "sgld_noise": ("mad",),
     "objective": ("fgsm", "pgd"),
-}
+    "adversary": ("policy",), "adversary_algo": ("policy",), "adversary_mode": ("policy",),
+    "beta": ("timed",), "budget": ("timed",),
+    "m": ("critical",), "n": ("critical",), "delta": ("critical",), "max_sequences": ("critical",), "damage": ("critical",),
+}  # fmt: skip
 
 
 def _eval_parser() -> argparse.ArgumentParser:
@@ -174,12 +245,13 @@ def _eval_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", required=True, dest="env_id", help="Gymnasium env id, e.g. CartPole-v1, Hopper-v5, highway-fast-v0")
     p.add_argument("--attack", default="none", choices=ATTACKS, help="the attack (default: none)")
     p.add_argument("--eps", type=_eps, default=None, help="radius in the policy's input space; fractions like 3/255 work (default: 3/255; policy: the adversary's)")
-    p.add_argument("--norm", default="linf", choices=("linf", "l2"), help="the ball's norm (default: linf)")
+    p.add_argument("--norm", default=None, choices=("linf", "l2"), help="the ball's norm (default: linf)")
     p.add_argument("--episodes", type=_int_at_least(1, "episodes"), default=50, help="episodes (default: 50)")
     p.add_argument("--seed", type=_int_at_least(0, "seed"), default=0, help="episode i is reset with seed+i; also seeds the attack (default: 0)")
     p.add_argument("--repeat", type=_int_at_least(0, "repeat"), default=0,
                    help="repeat r of the same seeds: the attack's draws from (seed, r), the attacked phase shifted by r (default: 0)")  # fmt: skip
-    p.add_argument("--t-adv", type=_int_at_least(1, "t-adv"), default=None, help="attack every t-adv steps (default: 2 highway, 5 Atari, else 1)")
+    p.add_argument("--t-adv", type=_int_at_least(1, "t-adv"), default=None,
+                   help="random/fgsm/pgd/mad/policy: attack every t-adv steps (default: 2 highway, 5 Atari, else 1)")  # fmt: skip
     p.add_argument("--out", default=None, help="folder for the JSON and CSV results (default: write none)")
     p.add_argument("--vec-normalize", default=None,
                    help="the VecNormalize .pkl the model was trained under (eps is then in normalised units; "
@@ -193,7 +265,7 @@ def _eval_parser() -> argparse.ArgumentParser:
     g.add_argument(
         "--adversary-mode",
         choices=("auto", "neighbourhood", "continuous", "director", "index", "delta"),
-        default="auto",
+        default=None,
         help="neighbourhood (alias index): pick a neighbour; continuous (alias delta): a bounded shift; director: PA-AD "
         "(default auto: its adversary.json's, else by its action space)",
     )
@@ -230,22 +302,27 @@ def _run_vec_normalize(model: str) -> str | None:
 
 def _eval(argv: list[str] | None) -> int:
     from rad_wrappers.error import RadError
-    from rad_wrappers.evaluate import EvalProtocol, load_model, run_protocol
+    from rad_wrappers.evaluate import ATTACKS, EvalProtocol, load_model, run_protocol
+
+    from rad_wrappers._io import check_output_dir
 
     parser = _eval_parser()
     args = parser.parse_args(argv)
+    for key, users in _ATTACK_OPTIONS.items():
+        if getattr(args, key) is not None and args.attack not in users:
+            flag = "--" + key.replace("_", "-")
+            which = "every --attack but none" if "none" not in users and len(users) == len(ATTACKS) - 1 else f"--attack {'/'.join(users)}"
+            parser.error(f"argument {flag}: applies to {which}, not {args.attack}: drop it or pick one of those attacks")
     if args.beta is not None and args.budget is not None:
         parser.error("argument --budget: give at most one of --beta and --budget")
     if args.attack == "policy" and args.adversary is None:
         parser.error("argument --adversary: --attack policy needs a trained adversary: pass --adversary PATH --adversary-algo ALGO")
-    attack_kwargs = {}
-    for key, value in (("steps", args.steps), ("sgld_noise", args.sgld_noise), ("objective", args.objective)):
-        if value is None:
-            continue
-        if args.attack not in _ATTACK_OPTIONS[key]:
-            flag = "--" + key.replace("_", "-")
-            parser.error(f"argument {flag}: applies to --attack {'/'.join(_ATTACK_OPTIONS[key])}, not {args.attack}")
-        attack_kwargs[key] = value
+    if args.out is not None:
+        try:
+            check_output_dir(args.out, "out")  # before the evaluation, not after it
+        except RadError as err:
+            parser.error(_option(err, _EVAL_OPTIONS))
+    attack_kwargs = {key: getattr(args, key) for key in ("steps", "sgld_noise", "objective") if getattr(args, key) is not None}
     vec_normalize = args.vec_normalize
     if vec_normalize is None:
         vec_normalize = _run_vec_normalize(args.model)
@@ -253,17 +330,22 @@ def _eval(argv: list[str] | None) -> int:
             print(f"note: using the run's VecNormalize statistics {vec_normalize} (pass --vec-normalize to choose others)", file=sys.stderr)
     try:
         protocol = EvalProtocol(
-            args.env_id, attack=args.attack, eps=args.eps, norm=args.norm, episodes=args.episodes, seed=args.seed, repeat=args.repeat,
+            args.env_id, attack=args.attack, eps=args.eps, norm=args.norm or "linf", episodes=args.episodes, seed=args.seed, repeat=args.repeat,
             t_adv=args.t_adv, attack_kwargs=attack_kwargs, beta=args.beta, budget=args.budget, m=args.m, n=args.n, delta=args.delta,
-            max_sequences=args.max_sequences, damage=args.damage, adversary_algo=args.adversary_algo, adversary_mode=args.adversary_mode,
+            max_sequences=args.max_sequences, damage=args.damage, adversary_algo=args.adversary_algo, adversary_mode=args.adversary_mode or "auto",
         )  # fmt: skip
         model = load_model(args.model, args.algo)
-        result = run_protocol(model, protocol, vec_normalize=vec_normalize, adversary=args.adversary, progress=not args.no_progress, algo=args.algo)
+        with _Notes():
+            result = run_protocol(model, protocol, vec_normalize=vec_normalize, adversary=args.adversary, progress=not args.no_progress, algo=args.algo)
     except RadError as err:
         parser.error(_option(err, _EVAL_OPTIONS))
     print(result.format_summary())
     if args.out is not None:
-        paths = result.write(args.out)
+        try:
+            paths = result.write(args.out)
+        except OSError as err:  # the folder was checked first; it went away or filled up since
+            print(f"rad eval: error: argument --out: could not write the results into {args.out} ({err})", file=sys.stderr)
+            return 1
         print(f"wrote {paths['json']} and {paths['csv']}")
     return 0
 
@@ -274,7 +356,7 @@ def _eval(argv: list[str] | None) -> int:
 _ATTACK_TRAIN_OPTIONS = {
     "victim": "--victim", "victim_algo": "--victim-algo", "algo": "--algo", "env": "--env", "env_id": "--env",
     "kind": "--kind", "eps": "--eps", "timesteps": "--timesteps", "seed": "--seed", "out": "--out", "recipe": "--recipe",
-    "set": "--set", "vec_normalize": "--vec-normalize", "checkpoint_freq": "--checkpoint-freq",
+    "set": "--set", "vec_normalize": "--vec-normalize", "checkpoint_freq": "--checkpoint-freq", "resume": "--resume",
 }  # fmt: skip
 
 
@@ -288,15 +370,15 @@ def _attack_train_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", required=True, help="the victim's gymnasium env id")
     p.add_argument("--kind", default="neighbourhood", choices=KINDS, help="neighbourhood (the paper's WC), continuous (SA-PPO), director (PA-AD)")
     p.add_argument("--eps", type=_eps, default=None, help="attack radius in the victim's policy space (default: 1.2 x the victim's training eps)")
-    p.add_argument("--timesteps", type=int, default=None, help="adversary env steps (default: the recipe's)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the adversary, its envs and its neighbourhoods")
+    p.add_argument("--timesteps", type=_int_at_least(1, "timesteps"), default=None, help="adversary env steps (default: the recipe's)")
+    p.add_argument("--seed", type=_int_at_least(0, "seed"), default=0, help="seed of the adversary, its envs and its neighbourhoods")
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out (the same options) from its newest checkpoint")
     p.add_argument("--vec-normalize", help="the VecNormalize .pkl the victim was trained under (default: its rad train run's vecnormalize.pkl, if any)")
     p.add_argument("--recipe", help="a YAML recipe instead of agents/<family>.yaml")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a recipe entry, e.g. kwargs.learning_rate=1e-3")
     p.add_argument("--scan", action="store_true", help="train the recipe's grid of learning rates x seeds and keep the strongest")
-    p.add_argument("--checkpoint-freq", type=int, default=10_000, help="steps between checkpoints")
+    p.add_argument("--checkpoint-freq", type=_int_at_least(1, "checkpoint-freq"), default=10_000, help="steps between checkpoints")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -310,6 +392,12 @@ def _attack_train(argv: list[str] | None) -> int:
 
     parser = _attack_train_parser()
     args = parser.parse_args(argv)
+    for item in args.set:
+        key = item.split("=", 1)[0].strip()
+        if key.split(".")[0] == "scan" and not args.scan:
+            parser.error(f"argument --set: {key} applies to --scan runs only: add --scan or drop it")
+        if key == "timesteps" and args.timesteps is not None:
+            parser.error(f"argument --set: {key} and --timesteps both set the adversary's steps: give one")
     try:
         recipe = load_adversary_recipe(args.env, args.kind, args.algo, args.recipe, args.set)
         cfg = AttackTrainConfig(
@@ -317,11 +405,12 @@ def _attack_train(argv: list[str] | None) -> int:
             timesteps=args.timesteps, seed=args.seed, out=args.out, recipe=recipe, checkpoint_freq=args.checkpoint_freq,
             vec_normalize=args.vec_normalize, scan=args.scan,
         )  # fmt: skip
-        summary = attack_train(cfg, resume=args.resume, progress=not args.no_progress)
+        with _Notes():
+            summary = attack_train(cfg, resume=args.resume, progress=not args.no_progress)
     except RadError as err:
         parser.error(_option(err, _ATTACK_TRAIN_OPTIONS))
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: {interrupted_message(pathlib.Path(args.out) / 'checkpoints')}", file=sys.stderr)
+    except KeyboardInterrupt as interrupt:
+        print(f"\ninterrupted: {interrupted_message(pathlib.Path(args.out) / 'checkpoints', interrupt)}", file=sys.stderr)
         raise SystemExit(130) from None
     except gym.error.Error as e:
         parser.error(f"argument --env: {args.env}: {e}")
@@ -346,18 +435,19 @@ def _cht_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rad cht", description=_first_paragraph("rad_wrappers.cht"))
     p.add_argument("--env", required=True, help="a gymnasium env id (rad/..., classic control, highway-env, MuJoCo)")
     p.add_argument("--agent", required=True, choices=AGENTS, help="the agent of every level")
-    p.add_argument("--levels", type=int, required=True, help="L >= 1: train agent and adversary levels 1..L")
+    p.add_argument("--levels", type=_int_at_least(1, "levels"), required=True, help="L >= 1: train agent and adversary levels 1..L")
     p.add_argument("--out", required=True, help="run directory; the same --out again resumes")
     p.add_argument("--eps", type=_eps, default=None, help="perturbation radius (default: the env's design_eps, else the recipe's ccer.eps)")
     p.add_argument("--kind", choices=KINDS, default=None, help="adversary kind (default: neighbourhood for rad-drn, continuous for rad-ppo)")
-    p.add_argument("--agent-timesteps", type=int, default=50_000, help="training steps of each agent level")
-    p.add_argument("--adversary-timesteps", type=int, default=None, help="training steps of each adversary level (default: the recipe's)")
-    p.add_argument("--episodes", type=int, default=10, help="seeded episodes per cross-play cell")
-    p.add_argument("--seed", type=int, default=0, help="the run's seed (each piece derives its own)")
+    p.add_argument("--agent-timesteps", type=_int_at_least(1, "agent-timesteps"), default=50_000, help="training steps of each agent level")
+    p.add_argument("--adversary-timesteps", type=_int_at_least(1, "adversary-timesteps"), default=None,
+                   help="training steps of each adversary level (default: the recipe's)")  # fmt: skip
+    p.add_argument("--episodes", type=_int_at_least(1, "episodes"), default=10, help="seeded episodes per cross-play cell")
+    p.add_argument("--seed", type=_int_at_least(0, "seed"), default=0, help="the run's seed (each piece derives its own)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an agent recipe entry, e.g. kwargs.n_steps=512")
     p.add_argument("--adversary-set", action="append", default=[], metavar="KEY=VALUE",
                    help="override an adversary recipe entry, e.g. kwargs.learning_rate=1e-3")  # fmt: skip
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (1: bit-reproducible resumes; the default)")
+    p.add_argument("--threads", type=_int_at_least(1, "threads"), default=1, help="torch CPU threads (1: bit-reproducible resumes; the default)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
@@ -365,12 +455,21 @@ def _cht_parser() -> argparse.ArgumentParser:
 def _cht(argv: list[str] | None) -> int:
     import gymnasium as gym
 
+    from rad_wrappers._io import check_output_dir
     from rad_wrappers.error import RadError
 
     parser = _cht_parser()
     args = parser.parse_args(argv)
-    if args.threads < 1:
-        parser.error(f"argument --threads: must be >= 1, got {args.threads}")
+    for item in args.adversary_set:
+        key = item.split("=", 1)[0].strip()
+        if key.split(".")[0] == "scan":
+            parser.error(f"argument --adversary-set: {key}: rad cht trains one adversary per level and runs no scan: drop it")
+        if key == "timesteps" and args.adversary_timesteps is not None:
+            parser.error(f"argument --adversary-set: {key} and --adversary-timesteps both set the adversary's steps: give one")
+    try:
+        check_output_dir(args.out, "out")
+    except RadError as err:
+        parser.error(_option(err, _CHT_OPTIONS))
     import torch
 
     torch.set_num_threads(args.threads)
@@ -388,7 +487,12 @@ def _cht(argv: list[str] | None) -> int:
     except RadError as err:
         parser.error(_option(err, _CHT_OPTIONS))
     except KeyboardInterrupt:
-        print(f"\ninterrupted: finished levels are saved in {args.out}; run the same command again to resume", file=sys.stderr)
+        done = _saved(pathlib.Path(args.out) / "state.json").get("done") or []
+        if done:
+            what = f"the finished pieces ({', '.join(map(str, done))}) are saved in {args.out}; run the same command again to resume at the next one"
+        else:
+            what = f"no piece had finished, so nothing was saved; the same command starts {args.out} from the first level"
+        print(f"\ninterrupted: {what}", file=sys.stderr)
         raise SystemExit(130) from None
     except gym.error.Error as e:
         parser.error(f"argument --env: {args.env}: {e}")
@@ -405,10 +509,10 @@ def _demo_parser() -> argparse.ArgumentParser:
 
     p = argparse.ArgumentParser(prog="rad demo", description=_first_paragraph("rad_wrappers.demo").splitlines()[0])
     p.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS), help="env ids")
-    p.add_argument("--episodes", type=int, default=3, help="episodes per env")
-    p.add_argument("--eps", type=parse_eps, default=3 / 255, help="neighbourhood radius, e.g. 3/255")
-    p.add_argument("--k", type=int, default=10, help="neighbours per step")
-    p.add_argument("--seed", type=int, default=0, help="seed of envs, actions and neighbourhoods")
+    p.add_argument("--episodes", type=_int_at_least(1, "episodes"), default=3, help="episodes per env")
+    p.add_argument("--eps", type=_eps, default=3 / 255, help="neighbourhood radius, e.g. 3/255")
+    p.add_argument("--k", type=_int_at_least(1, "k"), default=10, help="neighbours per step")
+    p.add_argument("--seed", type=_int_at_least(0, "seed"), default=0, help="seed of envs, actions and neighbourhoods")
     return p
 
 
@@ -435,7 +539,7 @@ def _bench_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", type=_names, nargs="+", default=None, help="methods (default: all, each where its action space allows; the demo suite: dqn rad-drn rad-drn-util)")
     p.add_argument("--attacks", type=_names, nargs="+", default=None, help="attacks (default: all)")
     p.add_argument("--budget", default="small", help="smoke, small (default) or paper")
-    p.add_argument("--workers", type=_int_at_least(1, "workers"), default=1, help="cells run in this many processes (default: 1)")
+    p.add_argument("--workers", type=_int_at_least(1, "workers"), default=None, help="cells run in this many processes (default: 1; not with --ray)")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="run the cells as Ray tasks on the cluster at ADDRESS ('local': a local ray.init())")
     p.add_argument("--out", default="runs/bench", help="output directory; models and adversaries in it are reused (default: runs/bench)")
     p.add_argument("--seed", type=_int_at_least(0, "seed"), default=0, help="the bench's seed (default: 0)")
@@ -454,7 +558,7 @@ def bench_args(argv: list[str] | None) -> Any:
 
     return BenchArgs(
         suite=args.suite, envs=tup(args.envs), methods=tup(args.methods), attacks=tup(args.attacks), budget=args.budget,
-        workers=args.workers, ray=args.ray, out=args.out, seed=args.seed, progress=not args.no_progress,
+        workers=1 if args.workers is None else args.workers, ray=args.ray, out=args.out, seed=args.seed, progress=not args.no_progress,
     )  # fmt: skip
 
 
@@ -473,7 +577,13 @@ def _bench(argv: list[str] | None) -> int:
         flag = {"progress": "--no-progress"}.get(err.arg or "", "--" + (err.arg or "").replace("_", "-"))
         parser.error(f"argument {flag}: {err}" if err.arg else str(err))
     except KeyboardInterrupt:
-        print(f"\ninterrupted: finished cells are saved in {args.out}; run the same command again to resume", file=sys.stderr)
+        from rad_wrappers.suite.cells import DONE
+
+        done = sum(1 for _ in (pathlib.Path(args.out) / "cells").glob(f"*/*/{DONE}"))
+        if done:
+            print(f"\ninterrupted: {done} finished cells are saved in {args.out}/cells; run the same command again to resume", file=sys.stderr)
+        else:
+            print(f"\ninterrupted: no cell had finished, so nothing was saved in {args.out}", file=sys.stderr)
         raise SystemExit(130) from None
     files = summary.get("files") if isinstance(summary, dict) else None
     if files:

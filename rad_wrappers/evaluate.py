@@ -32,7 +32,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from rad_wrappers._io import atomic_write_text
+from rad_wrappers._io import atomic_write_text, check_output_dir
 from rad_wrappers.error import InvalidArgumentError, RadError, SpaceNotSupportedError, UnknownChoiceError
 from rad_wrappers.harness.envs import make_env as harness_make_env
 from rad_wrappers.harness.families import default_t_adv, env_family
@@ -271,7 +271,9 @@ class EvalResult:
 
     def write(self, out: str, stem: str | None = None) -> dict[str, str]:
         """Writes ``<stem>.json`` and ``<stem>.csv`` into the folder ``out`` (created if needed), each atomically
-        (:func:`rad_wrappers._io.atomic_write_text`: a temporary file beside the target, then ``os.replace``)."""
+        (:func:`rad_wrappers._io.atomic_write_text`: a temporary file beside the target, then ``os.replace``).
+        An ``out`` that is a file (or lies under one) raises :class:`~rad_wrappers.error.InvalidArgumentError` (``arg="out"``)."""
+        check_output_dir(out, "out")
         os.makedirs(out, exist_ok=True)
         stem = stem or _stem(self.config)
         text = json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
@@ -496,6 +498,8 @@ def run_protocol(
     :func:`evaluate`, whose keyword arguments are the protocol's fields.
     """
     p = protocol
+    if out is not None:
+        check_output_dir(out, "out")  # before the episodes run, not after them
     env_id, attack, eps, norm, seed, repeat, t_adv = p.env_id, p.attack, p.eps, p.norm, p.seed, p.repeat, p.t_adv
     assert t_adv is not None  # EvalProtocol fills it in
     attack_seed = repeat_seed(seed, repeat)

@@ -16,19 +16,22 @@ Example:
     >>> EvalProtocol("CartPole-v1", episodes=0)
     Traceback (most recent call last):
     ...
-    rad_wrappers.error.InvalidArgumentError: `episodes` must be an int >= 1, got 0
+    rad_wrappers.error.InvalidArgumentError: `episodes` must be an int in [1, 9223372036854775807], got 0
+    >>> EvalProtocol("CartPole-v1", attack="pgd", m=3)
+    Traceback (most recent call last):
+    ...
+    rad_wrappers.error.InvalidArgumentError: `m` applies to the critical attack, not 'pgd': drop it
 """
 
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from rad_wrappers.attacks.base import check_positive_int
-from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
+from rad_wrappers.error import InvalidArgumentError
 from rad_wrappers.harness.families import default_t_adv
+from rad_wrappers.validation import check_choice, check_int, check_real
 
 __all__ = ["ATTACKS", "DEFAULT_EPS", "EvalProtocol"]
 
@@ -42,20 +45,20 @@ _NORMS = ("linf", "l2")
 _MODES = ("auto", "neighbourhood", "continuous", "director", "index", "delta")
 
 
+#: The fields that only one attack reads: given to another attack they would be ignored, so they are refused.
+ATTACK_FIELDS = {
+    "beta": "timed", "budget": "timed",
+    "m": "critical", "n": "critical", "delta": "critical", "max_sequences": "critical", "damage": "critical",
+    "adversary_algo": "policy",
+}  # fmt: skip
+
+
 def _optional_int(value: Any, arg: str, low: int) -> int | None:
-    return None if value is None else check_positive_int(value, arg, low)
+    return None if value is None else check_int(value, arg, low)
 
 
-def _optional_real(value: Any, arg: str, low: float | None = None, high: float | None = None) -> float | None:
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise InvalidArgumentError(f"`{arg}` must be a finite number, got {value!r}", arg)
-    value = float(value)
-    if (low is not None and value < low) or (high is not None and value > high):
-        bounds = f"in [{low}, {high}]" if low is not None and high is not None else f">= {low}" if low is not None else f"<= {high}"
-        raise InvalidArgumentError(f"`{arg}` must be {bounds}, got {value!r}", arg)
-    return value
+def _optional_real(value: Any, arg: str, low: float = -math.inf, high: float = math.inf) -> float | None:
+    return None if value is None else check_real(value, arg, low, high)
 
 
 @dataclass(frozen=True)
@@ -113,16 +116,18 @@ class EvalProtocol:
 
         if not isinstance(self.env_id, str) or not self.env_id:
             raise InvalidArgumentError(f"`env_id` must be a registered Gymnasium id, got {self.env_id!r}", "env_id")
-        if not isinstance(self.attack, str) or self.attack not in ATTACKS:
-            raise UnknownChoiceError(f"unknown attack {self.attack!r}: choose one of {', '.join(ATTACKS)}", "attack")
-        if self.norm not in _NORMS:
-            raise UnknownChoiceError(f"unknown norm {self.norm!r}: choose 'linf' or 'l2'", "norm")
-        if self.adversary_mode not in _MODES:
-            raise UnknownChoiceError(f"unknown adversary mode {self.adversary_mode!r}: choose one of {', '.join(_MODES)}", "mode")
-        put("episodes", check_positive_int(self.episodes, "episodes", 1))
-        put("seed", check_positive_int(self.seed, "seed", 0))
-        put("repeat", check_positive_int(self.repeat, "repeat", 0))
-        put("t_adv", default_t_adv(self.env_id) if self.t_adv is None else check_positive_int(self.t_adv, "t_adv", 1))
+        check_choice(self.attack, "attack", ATTACKS)
+        check_choice(self.norm, "norm", _NORMS)
+        check_choice(self.adversary_mode, "mode", _MODES)
+        for name, owner in ATTACK_FIELDS.items():
+            if getattr(self, name) is not None and self.attack != owner:
+                raise InvalidArgumentError(f"`{name}` applies to the {owner} attack, not {self.attack!r}: drop it", name)
+        if self.adversary_mode != "auto" and self.attack != "policy":
+            raise InvalidArgumentError(f"`adversary_mode` applies to the policy attack, not {self.attack!r}: drop it", "mode")
+        put("episodes", check_int(self.episodes, "episodes", 1))
+        put("seed", check_int(self.seed, "seed", 0))
+        put("repeat", check_int(self.repeat, "repeat", 0))
+        put("t_adv", default_t_adv(self.env_id) if self.t_adv is None else check_int(self.t_adv, "t_adv", 1))
         eps = DEFAULT_EPS if self.eps is None and self.attack != "policy" else self.eps
         put("eps", _optional_real(eps, "eps", low=0.0))
         if self.beta is not None and self.budget is not None:

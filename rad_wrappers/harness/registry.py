@@ -10,6 +10,7 @@ SB3's ``dqn``, ``ppo``, ``a2c``, ``sac``, ``td3`` and the project's ``rad-drn``,
 from __future__ import annotations
 
 import importlib
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -68,15 +69,23 @@ def spec(name: str, arg: str = "algo") -> AlgoSpec:
 
 
 def algorithms() -> dict[str, Any]:
-    """``--algo`` name → model class, for every algorithm whose module imports."""
+    """``--algo`` name → model class, for every registered algorithm.
+
+    An ``ImportError`` of one of rad-wrappers' own modules propagates (it is a bug, not a missing
+    algorithm); only a third-party package that is not installed drops its algorithms."""
     registry: dict[str, Any] = {}
     for name, s in SPECS.items():
         try:
-            cls = getattr(importlib.import_module(s.module), s.attr, None)
-        except ImportError:  # pragma: no cover - every module ships with the package
-            cls = None
-        if isinstance(cls, type):
-            registry[name] = cls
+            module = importlib.import_module(s.module)
+        except ImportError as err:
+            if s.module.split(".")[0] == "rad_wrappers":
+                raise  # our own modules always ship: a failed import is a bug to see, not an algorithm to hide
+            warnings.warn(f"--algo {name} is unavailable: {s.module} does not import ({err}); install it to use {name}", stacklevel=2)
+            continue
+        cls = getattr(module, s.attr, None)
+        if not isinstance(cls, type):
+            raise ImportError(f"{s.module} has no class {s.attr} (the registry's {name!r})")
+        registry[name] = cls
     return registry
 
 

@@ -10,19 +10,19 @@ into ``OUT/<suite>/``. Finished cells in ``OUT/cells`` are reused (see :mod:`rad
 
 from __future__ import annotations
 
-import numbers
 import pathlib
 import sys
 import time
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from rad_wrappers._io import atomic_write_json
+from rad_wrappers._io import atomic_write_json, check_output_dir
 from rad_wrappers.error import InvalidArgumentError, UnknownChoiceError
 from rad_wrappers.suite.budgets import BUDGETS
 from rad_wrappers.suite.catalog import ATTACKS, METHODS, SUITE_METHODS, SUITES
 from rad_wrappers.suite.execute import execute
-from rad_wrappers.suite.plan import build_plan, env_info
+from rad_wrappers.suite.plan import build_plan, env_info, methods_for
+from rad_wrappers.validation import check_choice, check_int
 
 __all__ = ["BenchArgs", "run_bench", "BUDGET_CHOICES"]
 
@@ -74,18 +74,16 @@ def _choices(values: Any, allowed: tuple[str, ...], arg: str) -> tuple[str, ...]
 
 
 def _validate(args: BenchArgs) -> BenchArgs:
-    if args.suite not in SUITES:
-        raise UnknownChoiceError(f"unknown --suite {args.suite!r}: choose one of {', '.join(SUITES)}", "suite")
+    check_choice(args.suite, "suite", tuple(SUITES))
     if args.budget not in BUDGET_CHOICES:
-        raise UnknownChoiceError(f"unknown --budget {args.budget!r}: choose one of smoke, small, paper", "budget")
-    if isinstance(args.workers, bool) or not isinstance(args.workers, numbers.Integral) or args.workers < 1:
-        raise InvalidArgumentError(f"--workers must be an integer >= 1, got {args.workers!r}", "workers")
-    if isinstance(args.seed, bool) or not isinstance(args.seed, numbers.Integral) or args.seed < 0:
-        raise InvalidArgumentError(f"--seed must be an integer >= 0, got {args.seed!r}", "seed")
+        raise UnknownChoiceError(f"unknown budget {args.budget!r}: choose one of smoke, small, paper", "budget")
+    check_int(args.workers, "workers", 1, meaning="worker processes")
+    check_int(args.seed, "seed", 0, maximum=2**32 - 1, meaning="numpy's seeds are 32-bit")
     if args.ray is not None and (not isinstance(args.ray, str) or not args.ray):
         raise InvalidArgumentError(f"--ray takes a Ray address (host:port, ray://..., auto) or 'local', got {args.ray!r}", "ray")
-    if not isinstance(args.out, str) or not args.out:
-        raise InvalidArgumentError(f"--out must be a folder path, got {args.out!r}", "out")
+    if args.ray is not None and args.workers != 1:
+        raise InvalidArgumentError(f"--workers {args.workers} would do nothing with --ray (the cells run as Ray tasks): give one of them", "workers")
+    check_output_dir(args.out, "out")
     envs = args.envs
     if envs is not None:
         envs = (envs,) if isinstance(envs, str) else tuple(envs)
@@ -123,6 +121,13 @@ def run_bench(args: BenchArgs) -> dict[str, Any]:
     budget = BUDGETS["demo" if args.suite == "demo" and args.budget == "small" else args.budget]
     env_ids = args.envs or SUITES[args.suite]
     infos = [env_info(e) for e in env_ids]
+    for method in args.methods or ():
+        if not any(methods_for(info, (method,)) for info in infos):
+            raise InvalidArgumentError(
+                f"--methods {method} acts in Discrete action spaces only, and none of the envs ({', '.join(env_ids)}) has them: "
+                "it would train and evaluate nothing; drop it or add a discrete-action env",
+                "methods",
+            )
     plan = build_plan(infos, args.methods or SUITE_METHODS.get(args.suite, METHODS), args.attacks or ATTACKS, budget, args.seed, args.suite)
     out = pathlib.Path(args.out)
     payloads = [{**c.payload(out), "dep_ids": list(c.deps.values())} for c in plan.cells]
