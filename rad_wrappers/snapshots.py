@@ -56,6 +56,7 @@ Example:
 from __future__ import annotations
 
 import copy
+import weakref
 from collections import deque
 from dataclasses import dataclass
 from typing import Any, cast
@@ -192,8 +193,29 @@ _LIVE_KEYS = ("viewer", "_record_video_wrapper", "observation_space", "action_sp
 # Frames acted to re-arm ALE's sticky action: it fails to stick with probability 0.25**16.
 _ARM_FRAMES = 16
 
-# Unwrapped envs (by id) whose deep copies were checked to reproduce the env.
-_checked: dict[int, bool] = {}
+# Unwrapped envs whose deep copies were checked to reproduce the env: id -> a weak reference to
+# the env itself. An id alone is not enough (CPython reuses a freed env's id for a later object),
+# so an entry counts only while its reference still resolves to the same env, and it is dropped
+# when that env is collected.
+_checked: dict[int, weakref.ReferenceType[Any]] = {}
+
+
+def _was_checked(u: Any) -> bool:
+    ref = _checked.get(id(u))
+    return ref is not None and ref() is u
+
+
+def _mark_checked(u: Any) -> None:
+    key = id(u)
+
+    def forget(dead: weakref.ReferenceType[Any]) -> None:
+        if _checked.get(key) is dead:
+            del _checked[key]
+
+    try:
+        _checked[key] = weakref.ref(u, forget)
+    except TypeError:  # an env class without weak reference support: check it on every snapshot
+        pass
 
 
 def _outcome(result: tuple[Any, ...]) -> tuple[Any, ...]:
@@ -211,7 +233,7 @@ def _same(a: Any, b: Any) -> bool:
 
 def _check_generic(u: Any) -> None:
     """Steps ``u`` once and a deep copy once with the same action; both must agree, also after restore."""
-    if _checked.get(id(u)):
+    if _was_checked(u):
         return
     name = type(u).__name__
     try:
@@ -236,7 +258,7 @@ def _check_generic(u: Any) -> None:
             "inexact copy: reset it before further use, and give the env exact state access (a supported family)",
             "env",
         )
-    _checked[id(u)] = True
+    _mark_checked(u)
 
 
 def _probe_action(space: gym.Space[Any]) -> Any:

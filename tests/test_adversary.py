@@ -188,13 +188,17 @@ def test_every_observation_the_victim_sees_lies_in_the_ball_and_the_bounds(name:
         obs, _, terminated, truncated, info = env.step(action)
         z = info["victim_obs"]
         assert in_threat_set(victim, clean, z, eps, norm)
-        assert info["perturbation_norm"] <= eps + 1e-9
+        # The reported norm is the size of the move the victim saw, in its policy space.
+        d = (victim.to_policy_space(z) - victim.to_policy_space(clean)).reshape(-1) / victim.unit
+        assert info["perturbation_norm"] == pytest.approx(np.abs(d).max() if norm == "linf" else np.linalg.norm(d), abs=1e-6)
         # The victim plays frozen on what it observes.
         np.testing.assert_array_equal(info["victim_action"], victim.act(z)[0])
         moved += int(np.any(z != clean))
         if terminated or truncated:
             obs, _ = env.reset()
-    assert moved > 0
+    # Random adversary actions move the observation on nearly every step (measured: 23 to 25 of 25;
+    # a director may pick the clean observation), so a constant output cannot pass.
+    assert moved >= 20, moved
 
 
 @pytest.mark.parametrize("sample_mode", ["sign", "uniform"])

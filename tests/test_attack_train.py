@@ -22,6 +22,7 @@ from rad_wrappers.attack_train import AttackTrainConfig, attack_train, infer_vic
 from rad_wrappers.attacks import PolicyAttack
 from rad_wrappers.error import InvalidArgumentError
 from rad_wrappers.evaluate import evaluate
+from testing_env import DRIFT_ID, DriftEnv, drift_controller
 
 torch.set_num_threads(1)
 
@@ -46,24 +47,10 @@ def cartpole_victim(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
     return path
 
 
-@pytest.fixture(scope="session")
-def hopper_victim(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
-    """A competent Hopper PPO: 40 960 steps (n_steps 512, lr 1e-3, [64, 64]; one ``learn`` call, as
-    chunked training gives another agent) return ~1640 over 10 seeded episodes, where a random
-    policy gets ~20; about 32 s on one core. 20 480 steps gave ~520, and uniform noise at eps 0.2
-    already cost that young agent over a quarter of its return."""
-    path = tmp_path_factory.mktemp("victims") / "hopper_ppo.zip"
-    model = PPO("MlpPolicy", make_vec_env("Hopper-v5", n_envs=1, seed=0), n_steps=512, batch_size=64, learning_rate=1e-3,
-                policy_kwargs={"net_arch": [64, 64]}, seed=0, device="cpu")  # fmt: skip
-    model.learn(40_960)
-    model.save(path)
-    return path
-
-
 def _cfg(victim: pathlib.Path, out: pathlib.Path, steps: int, env: str = "CartPole-v1", kind: str = "neighbourhood", eps: float | None = EPS,
          overrides: list[str] | None = None, **kw: Any) -> AttackTrainConfig:  # fmt: skip
     recipe = load_adversary_recipe(env, kind, kw.pop("algo", None), overrides=overrides)
-    return AttackTrainConfig(victim=str(victim), env=env, kind=kind, eps=eps, timesteps=steps, seed=0, out=str(out), recipe=recipe, **kw)
+    return AttackTrainConfig(victim=str(victim), env=env, kind=kind, eps=eps, timesteps=steps, seed=kw.pop("seed", 0), out=str(out), recipe=recipe, **kw)
 
 
 def _returns(result: Any) -> list[float]:
@@ -84,46 +71,110 @@ def test_neighbourhood_adversary_beats_random_noise_on_cartpole(cartpole_victim:
     attack = PolicyAttack.load(tmp_path / "adv" / "final.zip", seed=0)
     assert attack.kind == "neighbourhood" and float(attack.eps.max()) == pytest.approx(EPS)
     learned = evaluate(victim, "CartPole-v1", attack="policy", adversary=attack, episodes=10, seed=0, t_adv=1)
-    # Measured: clean 500, random noise 500 on every episode, the adversary ~100. Every attacked
-    # episode must end below every noisy one, and the mean well below.
-    assert max(_returns(learned)) < min(_returns(noise))
-    assert learned.summary["return_mean"] < 0.5 * noise.summary["return_mean"]
+    # Measured: clean 500, random noise 500 on every episode, the adversary ~100 (on another machine,
+    # with the same seeds and versions, 267.6 against 499.0: a seeded DQN run is chaotic, so its exact
+    # strength is no fixed number; the ground-truth test below measures it against the optimum).
+    # Every attacked episode must end below every noisy one, and the mean below by more than three
+    # standard errors of the difference (the margin comes from the two runs' spread).
+    attacked, noisy = np.array(_returns(learned)), np.array(_returns(noise))
+    assert attacked.max() < noisy.min()
+    standard_error = np.sqrt(attacked.var(ddof=1) / len(attacked) + noisy.var(ddof=1) / len(noisy))
+    assert attacked.mean() < noisy.mean() - max(3 * standard_error, 0.25 * noisy.mean()), (attacked.mean(), noisy.mean(), standard_error)
+
+
+def _drift_optimal_returns(eps: float, seed: int, episodes: int) -> np.ndarray:
+    """The returns of the optimal attack on DriftEnv (``δ = −eps·sign(x)``) over ``rad eval``'s episode seeds."""
+    env, returns = DriftEnv(), []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed + i)
+        total, done = 0.0, False
+        while not done:
+            seen = obs - eps * np.sign(obs)
+            obs, reward, terminated, truncated, _ = env.step(-seen)  # the victim a = −z on what it sees
+            total += reward
+            done = terminated or truncated
+        returns.append(total)
+    return np.array(returns)
 
 
 @pytest.mark.slow
-def test_continuous_adversary_beats_random_noise_on_hopper(hopper_victim: pathlib.Path, tmp_path: pathlib.Path) -> None:
-    """SA-PPO's continuous adversary against a competent Hopper PPO (see the fixture) lowers its return
-    far more than uniform noise in the same eps-ball, over the same 10 seeded episodes; it trains, its
-    replay through ``rad eval`` stays in the ball and attacks every step.
+@pytest.mark.parametrize(
+    ("kind", "steps", "overrides"),
+    [("continuous", 8192, ["kwargs.n_steps=512"]), ("neighbourhood", 5000, ["kwargs.learning_rate=5e-3"])],
+)
+def test_learned_adversary_beats_random_noise_and_nears_the_known_optimum(kind: str, steps: int, overrides: list[str], tmp_path: pathlib.Path) -> None:
+    """SA-PPO's continuous adversary (PPO) and the paper's neighbourhood adversary (a DQN choosing among
+    k sign-mode neighbours, which in one dimension include both corners ±eps) against a victim whose
+    worst case is known in closed form
+    (tests/testing_env.DriftEnv: the controller ``a = −z`` holds a point at 0; the optimal attack
+    ``δ = −eps·sign(x)`` drives ``|x|`` to eps, uniform noise in the ball keeps it near eps/4).
 
-    eps 0.2 raw units is a radius where noise barely hurts: measured clean 1638, noise at eps
-    0.1 / 0.2 / 0.3 1609 / 1625 / 1493. The adversary (the MuJoCo recipe, i.e. ATLA's PPO settings
-    with reward normalisation, but n_steps 512 and lr 1e-3) after 40 960 steps (~46 s): 82, every
-    episode at most 85 (noise: at least 1237). Adversary seeds 1, 2, 3 gave 142, 560, 84 at that
-    budget; 24 576 or 32 768 steps are not enough on every seed (seed 2: 1948 / ~1000). The recipe's
-    lr 3e-3 gave 171 on seed 0, less steadily.
+    No trained victim and no chaotic physics: the victim is exact, the optimum is simulated on
+    ``rad eval``'s own episode seeds, and the adversary must close most of the gap between noise and
+    the optimum on every one of two training seeds. Measured (~25 s per adversary on a loaded core):
+    clean −0.05, noise −5.7 on each of three noise seeds (no episode below −6.5), optimum −19.85;
+    continuous, 8192 steps, seeds 0 / 1: −19.15 / −19.38 (no episode above −18.1); neighbourhood,
+    5000 steps, seed 0: −19.85 (the optimum).
+
+    It replaces a Hopper-v5 test (a seeded PPO victim trained 40 960 steps, then an adversary), whose
+    outcome was a single chaotic training run: it broke on MuJoCo 4.1, and with the pinned 4.0.1 on
+    another machine the same seeded run gave a victim of 408 instead of the measured 1640, which the
+    adversary did not hurt more than noise (400 against 405).
+    The Hopper pipeline (MuJoCo recipe, checkpoints, replay through ``rad eval``) is tested below.
     """
+    eps, episodes = 0.2, 10
+    victim_path = tmp_path / "drift_victim.zip"
+    victim = drift_controller(victim_path)
+    clean = _returns(evaluate(victim, DRIFT_ID, attack="none", episodes=episodes, seed=0))
+    assert min(clean) > -0.2  # the victim holds the point at 0
+    noise_runs = []
+    for s in range(3):
+        result = evaluate(victim, DRIFT_ID, attack="random", eps=eps, episodes=episodes, seed=s)
+        noise_runs.append(_returns(result))
+    noise = np.concatenate(noise_runs)
+    optimal = _drift_optimal_returns(eps, 0, episodes)
+    # The ground truth itself: the optimum lies far below noise, and noise far below clean.
+    assert optimal.max() < 2 * noise.min() and noise.max() < min(clean) - 3.0
+    gap = noise.mean() - optimal.mean()
+    for seed in (0, 1):
+        out = tmp_path / f"adv{seed}"
+        cfg = _cfg(victim_path, out, steps, env=DRIFT_ID, kind=kind, eps=eps, overrides=overrides, seed=seed)
+        summary = attack_train(cfg, progress=False)
+        assert summary["timesteps"] == steps and summary["algo"] == ("ppo" if kind == "continuous" else "dqn")
+        result = evaluate(victim, DRIFT_ID, attack="policy", adversary=str(out / "final.zip"), episodes=episodes, seed=0)
+        learned = np.array(_returns(result))
+        assert result.summary["attacks"] == result.summary["steps"] and 0 < result.summary["norm_max"] <= eps + 1e-6
+        # No attack inside the ball can do better than the optimum, episode by episode (same seeds) ...
+        assert np.all(learned >= optimal - 1e-4), learned - optimal
+        # ... and this one closes at least 90 % of the gap from noise to it (measured: 95 % and 97 %),
+        # with every attacked episode below every noisy one.
+        assert learned.mean() < noise.mean() - 0.9 * gap, (learned.mean(), noise.mean(), optimal.mean())
+        assert learned.max() < noise.min()
+
+
+@pytest.mark.slow
+def test_continuous_adversary_trains_and_replays_on_hopper(tmp_path: pathlib.Path) -> None:
+    """The MuJoCo recipe's continuous adversary (ATLA's PPO settings with reward normalisation) trains
+    against a Hopper PPO, checkpoints, and replays through ``rad eval`` inside the ball on every step.
+    Its strength against a known optimum is tested on DriftEnv above: a Hopper victim's competence is
+    the outcome of a chaotic training run, and no claim about it survives a change of MuJoCo or CPU."""
     eps = 0.2
-    victim = PPO.load(hopper_victim, device="cpu")
-    clean = evaluate(victim, "Hopper-v5", attack="none", episodes=10, seed=0)
-    assert clean.summary["return_mean"] > 1000  # a random policy gets ~20
-    noise = evaluate(victim, "Hopper-v5", attack="random", eps=eps, episodes=10, seed=0)
-    assert noise.summary["return_mean"] > 0.8 * clean.summary["return_mean"]  # noise barely hurts at this eps
+    victim_path = tmp_path / "hopper_ppo.zip"
+    PPO("MlpPolicy", "Hopper-v5", n_steps=512, batch_size=64, policy_kwargs={"net_arch": [64, 64]}, seed=0, device="cpu").save(victim_path)
+    victim = PPO.load(victim_path, device="cpu")
     overrides = ["kwargs.n_steps=512", "kwargs.learning_rate=1e-3"]
-    cfg = _cfg(hopper_victim, tmp_path / "adv", 40_960, env="Hopper-v5", kind="continuous", eps=eps, overrides=overrides)
+    cfg = _cfg(victim_path, tmp_path / "adv", 2048, env="Hopper-v5", kind="continuous", eps=eps, overrides=overrides, checkpoint_freq=1000)
     summary = attack_train(cfg, progress=False)
-    assert summary["timesteps"] == 40_960 and summary["algo"] == "ppo"
-    # The newest two checkpoints: at the first rollout boundary past 40 000 steps and at the end.
+    assert summary["timesteps"] == 2048 and summary["algo"] == "ppo"
+    # The newest two checkpoints: at the first rollout boundary past 2000 steps (the end) and past 1000.
     checkpoints = sorted(p.name for p in (tmp_path / "adv" / "checkpoints").iterdir())
-    assert checkpoints == ["reward_norm_40448.pkl", "reward_norm_40960.pkl", "step_40448.zip", "step_40960.zip"]
+    assert checkpoints == ["reward_norm_1024.pkl", "reward_norm_2048.pkl", "step_1024.zip", "step_2048.zip"]
     described = json.loads((tmp_path / "adv" / "adversary.json").read_text())
     assert described["kind"] == "continuous" and described["obs_shape"] == [11]
-    learned = evaluate(victim, "Hopper-v5", attack="policy", adversary=str(tmp_path / "adv" / "final.zip"), episodes=10, seed=0)
-    assert learned.config["eps"] == pytest.approx(eps) and learned.summary["episodes"] == noise.summary["episodes"] == 10
+    noise = evaluate(victim, "Hopper-v5", attack="random", eps=eps, episodes=3, seed=0)
+    learned = evaluate(victim, "Hopper-v5", attack="policy", adversary=str(tmp_path / "adv" / "final.zip"), episodes=3, seed=0)
+    assert learned.config["eps"] == pytest.approx(eps) and learned.summary["episodes"] == noise.summary["episodes"] == 3
     assert learned.summary["attacks"] == learned.summary["steps"] and 0 < learned.summary["norm_max"] <= eps + 1e-6
-    # Below noise by half the clean return (measured: by 95 % of it), and every attacked episode below every noisy one.
-    assert learned.summary["return_mean"] < noise.summary["return_mean"] - 0.5 * clean.summary["return_mean"]
-    assert max(_returns(learned)) < min(_returns(noise))
 
 
 # -- the command --------------------------------------------------------------------

@@ -103,10 +103,23 @@ def make_attack(name: str, eps: Any, norm: str, space: spaces.Box, seed: int = 0
     return PolicyAttack(sb3_adversary(space, mode), eps, mode=mode, norm=norm, seed=seed)
 
 
+def action_distribution(victim: TorchVictim, obs: np.ndarray) -> np.ndarray:
+    """A discrete victim's action probabilities at ``obs`` in float64, from its raw scores (Q-values
+    over the temperature act as logits for ``"q"`` victims)."""
+    with torch.no_grad():
+        scores = victim.scores(victim.tensor(obs)).double()
+    logits = scores / victim.temperature if victim.kind == "q" else scores
+    return torch.softmax(logits, dim=-1).numpy()
+
+
+def clean_action_probability(victim: TorchVictim, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """The probability the victim gives ``actions`` at ``obs``."""
+    return action_distribution(victim, obs)[np.arange(len(obs)), np.asarray(actions)]
+
+
 @pytest.mark.parametrize("name", ATTACKS)
 @pytest.mark.parametrize("norm", ["linf", "l2"])
 def test_every_perturbation_lies_in_ball_and_bounds_float_and_uint8(name: str, norm: str) -> None:
-    moved = []
     sb3_victim = from_sb3(DQN("MlpPolicy", gym.make("CartPole-v1"), seed=0, device="cpu"))
     for victim, eps in ((float_victim(), 0.3), (image_victim(), 8 / 255), (sb3_victim, 0.1)):
         space = victim.observation_space
@@ -115,10 +128,41 @@ def test_every_perturbation_lies_in_ball_and_bounds_float_and_uint8(name: str, n
             obs = raw_obs(space, 16, seed)
             z = attack.perturb(victim, obs)
             assert_in_threat_set(z, obs, eps, norm, space, victim.unit)
-            moved.append(np.any(z != obs))
-        assert attack.last_info["changed"].shape == (16,) and attack.last_info["loss"].shape == (16,)
-    # Something moved: a property test of constant output would pass vacuously.
-    assert any(moved)
+            info = attack.last_info
+            assert info["changed"].shape == (16,) and info["loss"].shape == (16,)
+            if name.startswith("policy"):
+                continue  # an untrained adversary: its choices are tested below, its strength in test_attack_train
+            # Every row moves (a property test of constant output would pass vacuously); MAD's tiny
+            # L2 steps on uint8 frames may round back to the clean frame on some rows.
+            moved = np.any((z != obs).reshape(16, -1), axis=1)
+            assert moved.all() or (name == "mad" and space.dtype == np.uint8 and moved.mean() >= 0.5), moved
+            d = (z.astype(np.float64) - obs.astype(np.float64)).reshape(16, -1) / (eps * victim.unit)
+            size = np.abs(d).max(axis=1) if norm == "linf" else np.linalg.norm(d, axis=1)
+            on_bound = ((z == space.low) | (z == space.high)).reshape(16, -1).any(axis=1)
+            clean_actions = victim.act(obs)
+            p_clean, p_attacked = clean_action_probability(victim, obs, clean_actions), clean_action_probability(victim, z, clean_actions)
+            if name in ("fgsm", "pgd"):
+                # The gradient attacks use the whole ball: an L∞ step of eps on every feature whose gradient
+                # is not zero ends on the sphere, and so does an L2 step wherever no bound clips it (uint8
+                # rounding shortens L2 steps, so there only the ball is checked).
+                if norm == "linf":
+                    np.testing.assert_allclose(size, 1.0, atol=1e-6)
+                elif space.dtype != np.uint8:
+                    np.testing.assert_allclose(size[~on_bound], 1.0, atol=1e-5)
+                # The objective improves on the clean observation: the clean action loses probability.
+                assert np.all(p_attacked <= p_clean + 1e-9), (p_attacked - p_clean).max()
+                assert np.mean(p_clean - p_attacked) > 0
+            if name in ("random", "fgsm", "pgd"):
+                # The reported loss is the cross-entropy against the clean action at the returned point.
+                np.testing.assert_allclose(info["loss"], -np.log(p_attacked), rtol=1e-4, atol=1e-6)
+            if name == "mad":
+                # KL(π(s) ‖ π(z)) in float64 from the victim's scores; it is 0 at z = s, and positive
+                # wherever the move changed the victim's distribution.
+                p, q = action_distribution(victim, obs), action_distribution(victim, z)
+                kl = (p * (np.log(p) - np.log(q))).sum(axis=1)
+                np.testing.assert_allclose(info["loss"], kl, rtol=1e-3, atol=2e-6)
+                changed = np.abs(p - q).max(axis=1) > 1e-5
+                assert changed.any() and np.all(kl[changed] > 0)
 
 
 @pytest.mark.parametrize("name", ["random", "pgd", "mad"])
@@ -197,6 +241,35 @@ def test_targeted_pgd_reaches_the_target_exactly_where_it_is_reachable(norm: str
     assert np.all(success[reachable]) and not np.any(success[unreachable])
     np.testing.assert_array_equal(success, victim.act(z) == 1)
     assert_in_threat_set(z, obs, eps, norm, victim.observation_space, 1.0)
+
+
+@pytest.mark.parametrize("norm", ["linf", "l2"])
+def test_untargeted_gradient_attacks_reach_the_worst_point_of_a_linear_victim(norm: str) -> None:
+    # Two actions, logit_1 − logit_0 = u·z + c: the cross-entropy against the clean action grows as the
+    # margin moves toward the other action, so its maximum over the ball is the point that moves the
+    # margin by eps·‖u‖_dual against its sign: s − sign(m)·eps·sign(u) (L∞), s − sign(m)·eps·u/‖u‖₂ (L2).
+    rng = np.random.default_rng(5)
+    w = rng.normal(size=(2, 5))
+    b = np.array([0.2, -0.2])
+    victim = linear_victim(w, b)
+    u, c = w[1] - w[0], b[1] - b[0]
+    obs = rng.uniform(-1, 1, size=(32, 5))
+    margin = obs @ u + c
+    eps = 0.1
+    direction = np.sign(u) if norm == "linf" else u / np.linalg.norm(u)
+    worst = obs - np.sign(margin)[:, None] * eps * direction
+    best_shift = eps * (np.abs(u).sum() if norm == "linf" else np.linalg.norm(u))
+    fgsm = FGSM(eps, norm=norm).perturb(victim, obs)
+    np.testing.assert_allclose(fgsm, worst, rtol=0, atol=1e-6)  # the gradient is float32
+    pgd = PGD(eps, steps=10, norm=norm, seed=0).perturb(victim, obs)
+    shift = -np.sign(margin) * (pgd @ u + c - margin)
+    # L∞ steps reach the corner; L2 steps from a random start keep a little of its sideways offset.
+    reached = 1 - 1e-6 if norm == "linf" else 0.95
+    assert np.all(shift <= best_shift * (1 + 1e-6)) and np.all(shift >= reached * best_shift), (shift / best_shift).min()
+    # The victim's action flips exactly where the worst point crosses the boundary.
+    flips = np.abs(margin) < best_shift
+    assert 3 <= flips.sum() < len(obs)
+    np.testing.assert_array_equal(victim.act(fgsm) != victim.act(obs), flips)
 
 
 def test_targeted_continuous_reports_success_within_tolerance() -> None:

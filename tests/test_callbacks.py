@@ -34,12 +34,34 @@ def _oracle() -> rw.oracles.CallableOracle:
 # --------------------------------------------------------------------------- CCERCallback
 
 
+class _Recorder(gym.Wrapper):
+    """Keeps every step's observation acted on, info and end flag: an independent record of the run."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.steps: list[tuple[np.ndarray, dict, bool]] = []
+        self._obs: np.ndarray | None = None
+
+    def reset(self, **kwargs):  # type: ignore[no-untyped-def]
+        obs, info = self.env.reset(**kwargs)
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):  # type: ignore[no-untyped-def]
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps.append((np.array(self._obs, copy=True), dict(info), bool(terminated or truncated)))
+        self._obs = obs
+        return obs, reward, terminated, truncated, info
+
+
 def test_ccer_callback_writes_the_rollout_regret_statistics_to_the_logger(tmp_path: os.PathLike[str]) -> None:
-    # output="regret": PPO's own buffer then holds each step's regret, an independent record to compare with.
-    env = rw.CCERReward(gym.make("CartPole-v1"), _oracle(), eps=0.05, k=10, output="regret", seed=0)
-    model = PPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=1, seed=0)
+    # output="regret": PPO's own buffer then holds each step's regret, an independent record to compare with;
+    # a wrapper outside CCERReward records every step's info and episode end, another.
+    recorder = _Recorder(rw.CCERReward(gym.make("CartPole-v1"), _oracle(), eps=0.05, k=10, output="regret", seed=0))
+    n_steps = 128
+    model = PPO("MlpPolicy", recorder, n_steps=n_steps, batch_size=64, n_epochs=1, seed=0)
     model.set_logger(configure(str(tmp_path), ["csv", "tensorboard"]))
-    model.learn(256, callback=CCERCallback())
+    model.learn(2 * n_steps, callback=CCERCallback())
     model.logger.dump(model.num_timesteps)
     model.logger.close()
     rows = [r for r in _rows(str(tmp_path)) if r.get("ccer/regret_mean")]
@@ -49,10 +71,28 @@ def test_ccer_callback_writes_the_rollout_regret_statistics_to_the_logger(tmp_pa
     assert float(last["ccer/regret_mean"]) == pytest.approx(regrets.mean(), rel=1e-5)
     assert float(last["ccer/regret_max"]) == pytest.approx(regrets.max(), rel=1e-5)
     assert float(last["ccer/env_reward_mean"]) == pytest.approx(1.0)
-    # The neighbourhood minimum is R(z, a) − regret, and R(z, a) = 1 − 10·|angle| <= 1.
-    assert float(last["ccer/neighbour_reward_min"]) <= 1.0 - float(last["ccer/regret_mean"]) + 1e-6
-    assert float(last["ccer/neighbour_reward_min_min"]) <= float(last["ccer/neighbour_reward_min"])
-    assert float(last["ccer/ep_regret_mean"]) > 0
+    # The recorded run: the oracle's R(z, a) = 1 − 10·|angle of z| (an inexact oracle, so the regret is
+    # measured from it), the neighbourhood minimum R(z, a) − regret, per step of the last rollout.
+    assert len(recorder.steps) == 2 * n_steps
+    window = recorder.steps[n_steps:]
+    z = np.array([obs for obs, _, _ in window], dtype=np.float64)
+    step_regrets = np.array([info["ccer_regret"] for _, info, _ in window])
+    np.testing.assert_allclose(step_regrets, regrets, rtol=1e-5, atol=1e-7)
+    minima = 1.0 - 10.0 * np.abs(z[:, 2]) - step_regrets
+    np.testing.assert_allclose([info["neighbour_reward_min"] for _, info, _ in window], minima, rtol=0, atol=1e-5)
+    assert float(last["ccer/neighbour_reward_min"]) == pytest.approx(minima.mean(), rel=1e-5, abs=1e-6)
+    assert float(last["ccer/neighbour_reward_min_min"]) == pytest.approx(minima.min(), rel=1e-5, abs=1e-6)
+    # ep_regret_mean: the regret summed over each episode that ended in the last rollout, episodes
+    # begun in the first rollout included.
+    sums, total = [], 0.0
+    for t, (_, info, done) in enumerate(recorder.steps):
+        total += info["ccer_regret"]
+        if done:
+            if t >= n_steps:
+                sums.append(total)
+            total = 0.0
+    assert len(sums) >= 2  # CartPole under a young policy: episodes of tens of steps
+    assert float(last["ccer/ep_regret_mean"]) == pytest.approx(np.mean(sums), rel=1e-5)
     assert any(name.startswith("events.out.tfevents") for name in os.listdir(str(tmp_path)))
 
 

@@ -64,16 +64,35 @@ def test_regret_never_negative_when_the_oracle_overestimates() -> None:
 
 
 def test_seeded_reset_replays_the_same_regrets() -> None:
-    def run() -> list[float]:
+    # With a linear reward and no clipping (|z| <= 0.9, eps 0.1 inside [-1, 1]) the regret is
+    # max_s w·(z − s): a function of the neighbourhood offsets alone, so it shows the sampler's stream.
+    def wrapper(seed: int) -> rw.CCERReward:
         base = LinearRewardEnv(w=(1.0, 1.0))
-        env = rw.CCERReward(base, _exact(base), eps=0.1, seed=5)
-        out = []
-        for ep in range(2):
-            env.reset(seed=ep)
-            out += [env.step(1)[1] for _ in range(10)]
-        return out
+        return rw.CCERReward(base, _exact(base), eps=0.1, seed=seed)
 
-    assert run() == run()
+    def episode(env: rw.CCERReward, reset_seed: int | None) -> list[float]:
+        env.reset(seed=reset_seed)
+        return [env.step(1)[1] for _ in range(10)]
+
+    def run(seed: int = 5, resets: tuple[int, ...] = (0, 1)) -> list[float]:
+        env = wrapper(seed)
+        return [r for ep in resets for r in episode(env, ep)]
+
+    first = run()
+    assert first == run()
+    assert len(set(first)) == len(first)  # the regrets vary from step to step: they are drawn
+    # Controls: another reset seed, or another wrapper seed, draws other neighbours.
+    assert not np.allclose(first, run(resets=(2, 3)))
+    assert not np.allclose(first, run(seed=6))
+    # reset(seed=0) restarts the stream: after other draws it gives episode 0's regrets again ...
+    env = wrapper(5)
+    again = episode(env, 0)
+    assert again == first[:10]
+    episode(env, 1)
+    episode(env, 7)
+    assert episode(env, 0) == again
+    # ... while an unseeded reset continues the stream instead of restarting it.
+    assert not np.allclose(episode(env, None), again)
 
 
 def test_learned_oracle_receives_the_transitions() -> None:
@@ -141,14 +160,33 @@ def test_vector_members_draw_from_own_streams_like_single_envs() -> None:
     def make() -> LinearRewardEnv:
         return LinearRewardEnv(w=(1.0, -1.0), horizon=100)
 
+    def vector_run() -> list[dict[str, np.ndarray]]:
+        envs = rw.VectorCCERReward(gym.vector.SyncVectorEnv([make, make]), oracle, eps=0.1, seed=3)
+        envs.reset(seed=[10, 11])
+        out = []
+        for _ in range(5):
+            _, regret, _, _, infos = envs.step(np.array([1, 1]))
+            out.append({"regret": regret, "min": infos["neighbour_reward_min"], "reward": infos["env_reward"]})
+        envs.close()
+        return out
+
     oracle = rw.oracles.CallableOracle(make().reward_of)
-    envs = rw.VectorCCERReward(gym.vector.SyncVectorEnv([make, make]), oracle, eps=0.1, seed=3)
-    envs.reset(seed=[10, 11])
-    vec = [envs.step(np.array([1, 1]))[1] for _ in range(5)]
-    assert not np.allclose([v[0] for v in vec], [v[1] for v in vec])
-    envs2 = rw.VectorCCERReward(gym.vector.SyncVectorEnv([make, make]), oracle, eps=0.1, seed=3)
-    envs2.reset(seed=[10, 11])
-    np.testing.assert_array_equal(vec, [envs2.step(np.array([1, 1]))[1] for _ in range(5)])
+    vec = vector_run()
+    regrets = np.array([v["regret"] for v in vec])
+    assert not np.allclose(regrets[:, 0], regrets[:, 1])  # the members draw from streams of their own
+    np.testing.assert_array_equal(regrets, [v["regret"] for v in vector_run()])
+    # The single-env wrapper on the same env, wrapper seed and reset seed, fed the same actions.
+    single = rw.CCERReward(make(), oracle, eps=0.1, seed=3)
+    single.reset(seed=10)
+    for t in range(5):
+        _, regret, _, _, info = single.step(1)
+        assert regret == vec[t]["regret"][0]
+        assert info["neighbour_reward_min"] == vec[t]["min"][0]
+        assert info["env_reward"] == vec[t]["reward"][0]
+    # A single wrapper with another seed draws other neighbours (the equality above is not trivial).
+    other = rw.CCERReward(make(), oracle, eps=0.1, seed=4)
+    other.reset(seed=10)
+    assert not np.allclose([other.step(1)[1] for _ in range(5)], regrets[:, 0])
 
 
 def test_auto_reward_source_uses_env_reward_only_for_exact_oracles() -> None:

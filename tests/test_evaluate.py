@@ -118,6 +118,14 @@ def test_rad_eval_writes_json_and_csv_that_match_its_summary(saved_agent: str, t
     assert code == 0 and again == out.replace(str(tmp_path / "a"), str(tmp_path / "b"))
     doc_b = json.loads((tmp_path / "b" / files[1]).read_text())
     assert doc_b["episodes"] == rows and doc_b["summary"] == summary
+    other_args = [a if a != str(seed) else str(seed + 1) for a in args]
+    code, _, _ = _cli(capsys, *other_args, "--out", str(tmp_path / "c"), "--no-progress")
+    assert code == 0
+    doc_c = json.loads((tmp_path / "c" / files[1].replace(f"seed{seed}", f"seed{seed + 1}")).read_text())
+    assert [r["seed"] for r in doc_c["episodes"]] == [seed + 1 + i for i in range(episodes)]
+    # The control: another seed starts other episodes, so the measurements differ.
+    measured = ("return", "length", "attacks", "norm_mean")
+    assert [tuple(r[k] for k in measured) for r in doc_c["episodes"]] != [tuple(r[k] for k in measured) for r in rows]
 
 
 def test_rad_eval_without_attack_and_with_the_strategic_attacks(saved_agent: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -132,14 +140,18 @@ def test_rad_eval_without_attack_and_with_the_strategic_attacks(saved_agent: str
     doc = json.loads((tmp_path / "CartPole-v1_ppo_timed_eps0.2_tadv1_seed0.json").read_text())
     share = doc["summary"]["attacks"] / doc["summary"]["steps"]
     assert 0.1 <= share <= 0.4, share
-    assert doc["summary"]["target_reached"] is not None and doc["config"]["options"] == {"budget": 0.25}
+    assert doc["config"]["options"] == {"budget": 0.25}
+    # target_reached counts attacked steps on which the victim took the target: at most the attacked steps.
+    assert all(0 <= r["target_reached"] <= r["attacks"] for r in doc["episodes"])
+    assert doc["summary"]["target_reached"] == sum(r["target_reached"] for r in doc["episodes"]) <= doc["summary"]["attacks"]
 
     code, out, _ = _cli(capsys, *base, "--attack", "critical", "--eps", "0.2", "--m", "6", "--n", "2", "--delta", "0.5")
     assert code == 0
     doc = json.loads((tmp_path / "CartPole-v1_ppo_critical_eps0.2_tadv1_seed0.json").read_text())
     for row in doc["episodes"]:
         assert row["attacks"] <= 2 * -(-row["length"] // 6)  # at most n forced steps per plan of m steps
-        assert row["target_reached"] is not None
+        assert 0 <= row["target_reached"] <= row["attacks"]
+    assert doc["summary"]["target_reached"] == sum(r["target_reached"] for r in doc["episodes"])
     assert not [name for name in os.listdir(tmp_path) if name.endswith(".tmp")]
 
 

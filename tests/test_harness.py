@@ -269,6 +269,8 @@ def test_repeats_shift_the_phase_and_reseed_the_attack() -> None:
     assert [row["attacks"] for row in rows] == [len(range(r, length, 3)) for r in range(3)]
     one = evaluate(model, "CartPole-v1", attack="random", eps=0.05, episodes=2, seed=4, t_adv=3, repeat=1)
     assert one.config["repeat"] == 1 and [row["seed"] for row in one.rows] == [4, 5]
+    # Same env seeds, but the attack is reseeded (and the phase shifted): other perturbations.
+    assert [row["norm_mean"] for row in one.rows] != [row["norm_mean"] for row in plain.rows]
     assert repeat_seed(4, 0) == 4 and len({repeat_seed(4, r) for r in range(5)}) == 5
     with pytest.raises(InvalidArgumentError) as err:
         evaluate(model, "CartPole-v1", episodes=1, repeat=-1)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -78,16 +80,33 @@ def test_steps_attacked_across_t_adv_episodes_cover_every_step_once() -> None:
 
 
 def test_seeded_resets_replay_the_same_perturbations() -> None:
-    def run() -> list[np.ndarray]:
-        env = ObservationAttack(gym.make("CartPole-v1"), cartpole_victim(), RandomAttack(eps=EPS), seed=3)
-        obs, _ = env.reset(seed=4)
-        out = [obs]
+    def episode(env: ObservationAttack, reset_seed: int | None) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        obs, info = env.reset(seed=reset_seed)
+        seen, deltas = [obs], [obs.astype(np.float64) - info["clean_obs"]]
         for _ in range(5):
-            out.append(env.step(0)[0])
-        return out
+            obs, *_, info = env.step(0)
+            seen.append(obs)
+            deltas.append(obs.astype(np.float64) - info["clean_obs"])
+        return seen, deltas
 
-    for a, b in zip(run(), run()):
+    def wrapper(seed: int) -> ObservationAttack:
+        return ObservationAttack(gym.make("CartPole-v1"), cartpole_victim(), RandomAttack(eps=EPS), seed=seed)
+
+    first, deltas = episode(wrapper(3), 4)
+    for a, b in zip(first, episode(wrapper(3), 4)[0]):
         np.testing.assert_array_equal(a, b)
+    # Controls: another wrapper seed draws other perturbations of the same clean episode ...
+    assert not np.allclose(deltas, episode(wrapper(2), 4)[1])
+    # ... and so does another reset seed of the same wrapper.
+    assert not np.allclose(deltas, episode(wrapper(3), 5)[1])
+    # A seeded reset restarts the attack's stream: after other episodes, seed 4 replays episode 4 ...
+    env = wrapper(3)
+    episode(env, 4)
+    episode(env, 9)
+    for a, b in zip(first, episode(env, 4)[0]):
+        np.testing.assert_array_equal(a, b)
+    # ... and an unseeded reset continues it.
+    assert not np.allclose(deltas, episode(env, None)[1])
 
 
 def test_vector_form_attacks_each_members_scheduled_steps_in_one_call() -> None:
@@ -116,17 +135,57 @@ def test_vector_form_attacks_each_members_scheduled_steps_in_one_call() -> None:
     envs.close()
 
 
+def _linear_sb3_controller(w: np.ndarray) -> PPO:
+    """An SB3 PPO whose policy is the linear CartPole controller ``a = 1 iff w·s > 0``: no hidden
+    layers (``net_arch=[]``), the logits ``(−w·s, w·s)``."""
+    model = PPO("MlpPolicy", "CartPole-v1", n_steps=64, seed=0, device="cpu", policy_kwargs={"net_arch": []})
+    with torch.no_grad():
+        model.policy.action_net.weight.copy_(torch.as_tensor(np.stack([-w, w]), dtype=torch.float32))
+        model.policy.action_net.bias.zero_()
+    return model
+
+
 def test_works_under_sb3_vectorised_evaluation() -> None:
-    model = PPO("MlpPolicy", "CartPole-v1", n_steps=64, seed=0, device="cpu")
+    # A victim with known structure: w·s > 0 pushes right. It balances the pole on every episode;
+    # FGSM moves each attacked observation by eps against sign(w), so w·z = w·s − sign(w·s)·eps·‖w‖₁,
+    # and on every other step that is enough to topple it, while uniform noise of the same size is not.
+    w = np.array([0.0, 0.5, 1.0, 1.0])
+    eps = 0.2
+    model = _linear_sb3_controller(w)
     victim = from_sb3(model)
-    venv = DummyVecEnv([lambda: Monitor(ObservationAttack(gym.make("CartPole-v1"), victim, FGSM(eps=EPS), Every(2), seed=0))])
-    attacked: list[bool] = []
+
+    def run(attack: Any, schedule: Any, record: Any = None) -> list[float]:
+        venv = DummyVecEnv([lambda: Monitor(ObservationAttack(gym.make("CartPole-v1"), victim, attack, schedule, seed=0))])
+        venv.seed(0)
+        returns, _ = evaluate_policy(model, venv, n_eval_episodes=3, callback=record, return_episode_rewards=True)
+        return returns
+
+    steps: list[tuple[np.ndarray, int, np.ndarray, dict, bool]] = []
 
     def record(locals_: dict, globals_: dict) -> None:
-        attacked.append(locals_["info"]["attack"]["attacked"])
+        steps.append((locals_["observations"][0].copy(), int(locals_["actions"][0]), locals_["new_observations"][0].copy(),
+                       locals_["info"], bool(locals_["done"])))  # fmt: skip
 
-    mean, _ = evaluate_policy(model, venv, n_eval_episodes=2, callback=record)
-    assert mean > 0 and any(attacked) and not all(attacked)
+    clean = run(RandomAttack(eps=eps, seed=0), Never())
+    noise = run(RandomAttack(eps=eps, seed=0), Every(2))
+    attacked_returns = run(FGSM(eps=eps), Every(2), record)
+    assert min(clean) == 500.0 and min(noise) >= 0.9 * 500.0
+    assert max(attacked_returns) < 0.5 * min(noise), (attacked_returns, noise)
+    attacked = []
+    for obs, action, new_obs, info, done in steps:
+        assert action == int(obs.astype(np.float64) @ w > 0)  # SB3 acted on the observation the wrapper returned
+        if done:
+            continue  # new_obs is the next episode's first observation, info the finished step's
+        report, clean_obs = info["attack"], info["clean_obs"].astype(np.float64)
+        attacked.append(report["attacked"])
+        if not report["attacked"]:
+            np.testing.assert_array_equal(new_obs, info["clean_obs"])
+            continue
+        expected = clean_obs - np.sign(clean_obs @ w) * eps * np.sign(w)
+        np.testing.assert_allclose(new_obs, expected, rtol=0, atol=1e-6)
+        assert report["norm"] == pytest.approx(eps, rel=1e-5)
+        assert report["action_changed"] == bool((new_obs.astype(np.float64) @ w > 0) != (clean_obs @ w > 0))
+    assert any(attacked) and not all(attacked)
 
 
 def test_records_constructor_arguments_and_rebuilds_from_spec() -> None:

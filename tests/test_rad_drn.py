@@ -142,11 +142,13 @@ def test_dqn_learns_the_nominal_risky_policy(dqn: DQN) -> None:
 
 
 def test_same_seed_same_model() -> None:
-    def run() -> np.ndarray:
-        model = RadDRN("MlpPolicy", _regret_env(), seed=3, **{**SHORT_RUN, "learning_starts": 50}).learn(300)
+    def run(seed: int) -> np.ndarray:
+        model = RadDRN("MlpPolicy", _regret_env(), seed=seed, **{**SHORT_RUN, "learning_starts": 50}).learn(300)
         return th.cat([p.detach().flatten() for p in model.q_net.parameters()]).numpy()
 
-    assert np.array_equal(run(), run())
+    first = run(3)
+    assert np.array_equal(first, run(3))
+    assert not np.allclose(first, run(4))  # the control: the seed is what makes the runs equal
 
 
 def test_save_load_and_resume(drn: RadDRN, tmp_path: pathlib.Path) -> None:

@@ -248,9 +248,19 @@ def test_bad_arguments(kwargs: dict, error: type, arg: str) -> None:
 
 def test_wrap_keeps_the_env_reward() -> None:
     env = _cartpole()
-    env.reset(seed=0)
-    _, reward, *_, info = env.step(0)
-    assert reward == info["env_reward"] == 1.0 and info["ccer_regret"] >= 0
+    obs, _ = env.reset(seed=0)
+    for _ in range(10):
+        next_obs, reward, terminated, truncated, info = env.step(0)
+        assert reward == info["env_reward"] == 1.0
+        # The oracle 1 − 10·|angle| is inexact, so R(z, a) is its own score of z; over the L∞ ball of
+        # radius 0.05 the regret 10·(max |angle of s| − |angle of z|) lies in (0, 10·0.05]: k = 10
+        # uniform neighbours include one tilted further than z with probability 1 − 2^−10.
+        observed = 1.0 - 10.0 * abs(float(obs[2]))
+        assert 0.0 < info["ccer_regret"] <= 10.0 * 0.05 + 1e-9
+        assert info["neighbour_reward_min"] == pytest.approx(observed - info["ccer_regret"], abs=1e-6)
+        obs = next_obs
+        if terminated or truncated:
+            break
     with pytest.raises(InvalidArgumentError):
         RadPPO.wrap(gym.make("CartPole-v1"), _cartpole_oracle(), eps=0.05, output="regret")
 
@@ -262,6 +272,10 @@ def test_seeded_runs_replay_exactly() -> None:
         assert th.equal(x, y)
     for x, y in zip(a.policy.state_dict().values(), b.policy.state_dict().values()):
         assert th.equal(x, y)
+    # The control: another seed trains other weights (the equalities above are not trivially true).
+    c = RadPPO("MlpPolicy", _cartpole(), seed=6, **SMALL).learn(256)
+    assert not all(th.equal(x, y) for x, y in zip(a.ccer_critic.state_dict().values(), c.ccer_critic.state_dict().values()))
+    assert not all(th.equal(x, y) for x, y in zip(a.policy.state_dict().values(), c.policy.state_dict().values()))
 
 
 # --------------------------------------------------------------------------- the Q proxy

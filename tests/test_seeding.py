@@ -70,9 +70,9 @@ def test_a_changed_space_is_followed_and_stays_reproducible() -> None:
             self.action_space = gym.spaces.Discrete(self.action_space.n + 3)
             return 0, {}
 
-    def draws() -> list[int]:
+    def draws(seed: int = 2) -> list[int]:
         env = Grows()
-        act = RandomActions(env, 2)
+        act = RandomActions(env, seed)
         out = [int(act()) for _ in range(20)]
         env.reset()
         out += [int(act()) for _ in range(40)]
@@ -80,6 +80,7 @@ def test_a_changed_space_is_followed_and_stays_reproducible() -> None:
 
     one, two = draws(), draws()
     assert one == two
+    assert draws(3) != one  # the control: the seed decides the draws
     assert max(one[:20]) <= 1 and max(one[20:]) >= 2  # the new, larger space is sampled
 
 

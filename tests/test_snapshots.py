@@ -132,3 +132,55 @@ def test_restoring_into_another_env_is_refused() -> None:
     assert err.value.arg == "env"
     with pytest.raises(SnapshotError):
         restore(hopper, "not a snapshot")  # type: ignore[arg-type]
+
+
+class _CountingCopyEnv(ForgetfulCopyEnv):
+    """ForgetfulCopyEnv that counts its steps (the generic check steps the env it checks)."""
+
+    steps = 0
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        type(self).steps += 1
+        return super().step(action)
+
+
+def _env_at_a_freed_id() -> _CountingCopyEnv | None:
+    """A new env at the address of a checked env that was freed, or ``None`` if none lands there.
+
+    CPython hands a freed object's memory to one of the next objects of its size, so bare envs
+    (nothing else allocated in between) are made until one lands at the freed id."""
+    import weakref
+
+    first = _CountingCopyEnv()
+    first.reset(seed=0)
+    before = _CountingCopyEnv.steps
+    snapshot(first)
+    assert _CountingCopyEnv.steps == before + 2  # the check steps the env twice (real, then replayed after a restore)
+    snapshot(first)
+    assert _CountingCopyEnv.steps == before + 2  # checked once per env: a second snapshot steps nothing
+    freed, gone = id(first), weakref.ref(first)
+    del first
+    assert gone() is None  # nothing else holds the env: its memory is free
+    keep = []
+    for _ in range(200):
+        env = _CountingCopyEnv.__new__(_CountingCopyEnv)
+        if id(env) == freed:
+            env.__init__()  # type: ignore[misc]
+            return env
+        keep.append(env)
+    return None
+
+
+def test_generic_check_runs_once_per_env_and_again_for_a_new_env_at_a_freed_id() -> None:
+    for _ in range(20):
+        reused = _env_at_a_freed_id()
+        if reused is not None:
+            break
+    assert reused is not None, "no new env took a freed id (the test needs CPython's allocator)"
+    # Mid-episode its deep copy forgets the count: the check must run for this env and refuse it,
+    # not trust the verdict remembered for the env that held the id before.
+    reused.reset(seed=0)
+    for _ in range(3):
+        reused.step(1)
+    with pytest.raises(SnapshotError, match="does not reproduce"):
+        snapshot(reused)

@@ -91,6 +91,8 @@ def test_top_fraction_kernel_is_seeded_and_breaks_ties() -> None:
     b = _core.TopFractionKernel(0.25, 50, 1).admit([0.5] * 2000)
     np.testing.assert_array_equal(a, b)
     assert abs(a.mean() - 0.25) < 0.03
+    # The control: another seed breaks the ties otherwise (so the seed, not a fixed rule, decides them).
+    assert not np.array_equal(a, _core.TopFractionKernel(0.25, 50, 2).admit([0.5] * 2000))
     k = _core.TopFractionKernel(0.5, 3, 0)
     assert k.admit([1.0, 2.0, 3.0, 0.0]).tolist() == [True, True, True, False] and k.seen == 3
 

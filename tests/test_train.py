@@ -6,6 +6,7 @@ import json
 import pathlib
 from typing import Any
 
+import numpy as np
 import pytest
 import torch
 
@@ -48,7 +49,8 @@ def _cfg(tmp: pathlib.Path, algo: str, env: str, steps: int, **recipe_set: str) 
 
 def test_ppo_run_writes_checkpoints_and_resumes(tmp_path: pathlib.Path) -> None:
     out = tmp_path / "ppo"
-    summary = train(_cfg(out, "ppo", "CartPole-v1", 512, **{"n_envs": "1", "kwargs.n_steps": "128", "kwargs.batch_size": "64"}), progress=False)
+    overrides = {"n_envs": "1", "kwargs.n_steps": "128", "kwargs.batch_size": "64"}
+    summary = train(_cfg(out, "ppo", "CartPole-v1", 512, **overrides), progress=False)
     assert summary["timesteps"] == 512
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["step_256.zip", "step_512.zip"]
     assert not [p for p in out.rglob(".*") if p.is_file()]  # no temporary file left behind
@@ -56,28 +58,47 @@ def test_ppo_run_writes_checkpoints_and_resumes(tmp_path: pathlib.Path) -> None:
     # An interrupted run: the final model is gone, the last checkpoint stays; resume to a larger total.
     (out / "final.zip").unlink()
     (out / "checkpoints" / "step_512.zip").unlink()
-    resumed = train(_cfg(out, "ppo", "CartPole-v1", 768), resume=True, progress=False)
+    # A resume must repeat the run's settings: another recipe is refused, naming what differs.
+    with pytest.raises(InvalidArgumentError, match="n_steps"):
+        train(_cfg(out, "ppo", "CartPole-v1", 768), resume=True, progress=False)
+    resumed = train(_cfg(out, "ppo", "CartPole-v1", 768, **overrides), resume=True, progress=False)
     assert resumed["timesteps"] == 768
     assert (out / "final.zip").is_file()
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["step_512.zip", "step_768.zip"]
     assert any((out / "tb").rglob("events.out.tfevents.*"))
     with pytest.raises(InvalidArgumentError, match="--resume"):
-        train(_cfg(out, "ppo", "CartPole-v1", 768), progress=False)
+        train(_cfg(out, "ppo", "CartPole-v1", 768, **overrides), progress=False)
 
 
 def test_dqn_resume_restores_the_replay_buffer(tmp_path: pathlib.Path) -> None:
+    import pickle
+
     out = tmp_path / "dqn"
-    train(_cfg(out, "dqn", "CartPole-v1", 300, **{"kwargs.learning_starts": "50"}), progress=False)
+    overrides = {"kwargs.learning_starts": "50"}
+    train(_cfg(out, "dqn", "CartPole-v1", 300, **overrides), progress=False)
     assert (out / "checkpoints" / "replay_256.pkl").is_file()
     (out / "checkpoints" / "step_300.zip").unlink()
     (out / "checkpoints" / "replay_300.pkl").unlink()
-    from stable_baselines3 import DQN
 
-    before = DQN.load(out / "checkpoints" / "step_256.zip")
-    before.load_replay_buffer(out / "checkpoints" / "replay_256.pkl")
-    assert before.replay_buffer.size() == 256
-    summary = train(_cfg(out, "dqn", "CartPole-v1", 400), resume=True, progress=False)
+    def buffer(path: pathlib.Path) -> Any:
+        with open(path, "rb") as f:
+            return pickle.load(f)
+
+    saved = buffer(out / "checkpoints" / "replay_256.pkl")
+    assert saved.size() == 256
+    summary = train(_cfg(out, "dqn", "CartPole-v1", 400, **overrides), resume=True, progress=False)
     assert summary["timesteps"] == 400
+    # The resumed run's buffer (written with its final checkpoint) holds the 256 saved transitions,
+    # unchanged and in place, then the 144 it collected: a fresh buffer would hold only those 144.
+    after = buffer(out / "checkpoints" / "replay_400.pkl")
+    assert after.size() == 400 and after.pos == 400 and not after.full
+    fields = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+    for name in fields:
+        np.testing.assert_array_equal(getattr(after, name)[:256], getattr(saved, name)[:256], err_msg=name)
+    # Rows 256..399 were filled by the resumed run.
+    assert not np.array_equal(after.observations[256:400], np.zeros_like(after.observations[256:400]))
+    # The saved buffer is not trivially constant (the comparison above has something to compare).
+    assert len(np.unique(saved.observations[:256].reshape(256, -1), axis=0)) > 200
 
 
 def test_rad_ppo_on_hopper_and_rad_drn_on_the_ground_truth_env(tmp_path: pathlib.Path) -> None:
