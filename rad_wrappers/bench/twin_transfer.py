@@ -23,10 +23,12 @@ import time
 from typing import Any
 
 from rad_wrappers.evaluate import evaluate, load_model
+from rad_wrappers.highway.compare import EXACT_ENV
 from rad_wrappers.train import TrainConfig, load_recipe, train
 
-#: numpy's dispatch targets whose tan/arctan/exp/... differ from libm (and so from the twin's Rust f64).
-EXACT_NUMPY_ENV = {"NPY_DISABLE_CPU_FEATURES": "AVX512_SPR AVX512_ICL X86_V4"}
+#: The exact tier's environment (numpy's AVX-512 dispatch off, OpenBLAS on its Haswell kernels): see
+#: :data:`rad_wrappers.highway.compare.EXACT_ENV`.
+EXACT_NUMPY_ENV = dict(EXACT_ENV)
 TWIN_ID, HIGHWAY_ID = "rad/highway-fast-v0", "highway-fast-v0"
 
 

@@ -5,9 +5,11 @@ Tiers:
 - ``exact``: from the same ``reset(seed)``, with a seeded action policy, observation, reward,
   ``terminated``, ``truncated``, ``info`` and every vehicle's state (:func:`~rad_wrappers.highway.
   state.export_state` against ``HighwaySim.get_state()``) agree bit for bit on every step. numpy's
-  AVX-512 kernels differ from libm, so this tier runs with
-  ``NPY_DISABLE_CPU_FEATURES="AVX512_SPR AVX512_ICL X86_V4"`` set before numpy is imported: the CLI
-  re-executes itself in a subprocess with it set.
+  AVX-512 kernels differ from libm, and OpenBLAS's ``ddot`` of two 2-vectors is fused
+  (``fma(a1, b1, a0 * b0)``) on its SkylakeX kernel but not on its Haswell one, so this tier runs
+  with :data:`EXACT_ENV` (``NPY_DISABLE_CPU_FEATURES="AVX512_SPR AVX512_ICL X86_V4"``,
+  ``OPENBLAS_CORETYPE=Haswell``) set before numpy is imported: the CLI re-executes itself in a
+  subprocess with it set. It then holds on any x86-64 CPU with AVX2 and FMA, Intel or AMD.
 - ``default``: numpy as it comes; ``|Δobs| <= 1e-6`` and the same termination and episode length in
   at least 99 % of the episodes.
 - ``reset``: the initial scenes of seeds ``seed .. seed + episodes - 1`` are equal bit for bit.
@@ -40,9 +42,11 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-EXACT_ENV = {"NPY_DISABLE_CPU_FEATURES": "AVX512_SPR AVX512_ICL X86_V4"}
+EXACT_ENV = {"NPY_DISABLE_CPU_FEATURES": "AVX512_SPR AVX512_ICL X86_V4", "OPENBLAS_CORETYPE": "Haswell"}
 """The environment of the exact tier: numpy's AVX-512 dispatch off, so its tan, arctan, arcsin,
-arctan2, exp and power are libm's, as Rust's."""
+arctan2, exp and power are libm's, as Rust's; and OpenBLAS pinned to its Haswell kernels, whose
+``np.dot`` of 2-vectors is ``a0 * b0 + a1 * b1`` as the twin's (OpenBLAS picks SkylakeX's fused
+``ddot`` on AVX-512 CPUs by default, so without the pin the last bits depend on the CPU)."""
 
 POLICIES = ("random", "crash", "mixed")
 """Action policies: uniform; crash-heavy (mostly FASTER, with lane changes); alternating."""
@@ -370,9 +374,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-steps", type=int, default=None, help="cap each episode's length")
     ns = p.parse_args(argv)
     argv = sys.argv[1:] if argv is None else argv
-    if ns.tier in ("exact", "reset") and os.environ.get("NPY_DISABLE_CPU_FEATURES") != EXACT_ENV["NPY_DISABLE_CPU_FEATURES"]:
+    missing = [k for k, v in EXACT_ENV.items() if os.environ.get(k) != v]
+    if ns.tier in ("exact", "reset") and missing:
         if os.environ.get("RAD_HIGHWAY_COMPARE_CHILD"):
-            print("the exact tier needs NPY_DISABLE_CPU_FEATURES set before numpy loads", file=sys.stderr)
+            print(f"the exact tier needs {' and '.join(f'{k}={EXACT_ENV[k]!r}' for k in missing)} set before numpy loads", file=sys.stderr)
             return 2
         child = run_subprocess(list(argv))
         sys.stdout.write(child.stdout)

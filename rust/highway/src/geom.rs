@@ -1,7 +1,9 @@
 //! Scalar helpers that reproduce numpy / Python float semantics bit for bit.
 //!
-//! `np.dot` of two 2-vectors is `fma(a1, b1, a0 * b0)` (OpenBLAS's ddot), `np.linalg.norm` of a
-//! 2-vector is `sqrt(fma(y, y, x * x))`; Python's float `%` is `fmod` plus the divisor when the
+//! `np.dot` of two 2-vectors is `a0 * b0 + a1 * b1` (OpenBLAS's Haswell ddot, which the exact tier
+//! pins with `OPENBLAS_CORETYPE=Haswell`: its SkylakeX kernel, picked by default on AVX-512 CPUs,
+//! fuses the second product), `np.linalg.norm` of a 2-vector is `sqrt(x * x + y * y)` (the same
+//! ddot); Python's float `%` is `fmod` plus the divisor when the
 //! signs differ; `max`/`min` keep the first argument on ties; `np.clip` is `min(max(x, lo), hi)`.
 
 use std::f64::consts::PI;
@@ -12,7 +14,7 @@ pub type V2 = [f64; 2];
 /// `np.dot(a, b)` of 2-vectors.
 #[inline]
 pub fn dot(a: V2, b: V2) -> f64 {
-    fma(a[1], b[1], a[0] * b[0])
+    a[0] * b[0] + a[1] * b[1]
 }
 
 /// `fma(a, b, c)`, skipping the libm call where the result is known exactly: `b = ±1`
@@ -34,7 +36,7 @@ pub fn fma(a: f64, b: f64, c: f64) -> f64 {
 /// `np.linalg.norm(a)` of a 2-vector.
 #[inline]
 pub fn norm(a: V2) -> f64 {
-    a[1].mul_add(a[1], a[0] * a[0]).sqrt()
+    (a[0] * a[0] + a[1] * a[1]).sqrt()
 }
 
 #[inline]

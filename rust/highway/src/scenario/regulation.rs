@@ -9,7 +9,7 @@
 //!
 //! Float order follows highway-env on this machine's OpenBLAS: `rotation @ corners.T` (dgemm)
 //! is `fma(r01, y, r00 * x)`, `rotation.dot(v)` of a 2×2 matrix and a 2-vector (dgemv) is
-//! `fma(r00, x, r01 * y)`, `np.dot` of 2-vectors is `fma(a1, b1, a0 * b0)`.
+//! `fma(r00, x, r01 * y)`, `np.dot` of 2-vectors is `a0 * b0 + a1 * b1` (OpenBLAS's Haswell ddot, see `geom`).
 
 use crate::geom::{dot, norm, sub, V2};
 use crate::network::{LaneIndex, RoadNetwork, RouteEntry};
