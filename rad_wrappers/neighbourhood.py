@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Mapping
 from typing import Any, cast
 
@@ -133,6 +134,13 @@ def check_pixel_eps(eps: np.ndarray, unit: float, norm: str = "linf", pixels: in
             f"`{arg}` is {worst:g} against uint8 pixels: eps is a fraction of the pixel range ([0, 1] units, {bound}): "
             f"pass {levels}/255, not {levels}",
             arg,
+        )
+    smallest = float(np.min(eps))
+    if norm == "linf" and 0.0 < smallest * unit < 1.0:
+        warnings.warn(
+            f"`{arg}` is {smallest:g} against uint8 pixels: under one pixel level (1/255 = {1 / 255:.4g}), so the "
+            f"pixels it covers cannot move; pass at least 1/255",
+            stacklevel=3,
         )
 
 

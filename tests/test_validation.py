@@ -114,6 +114,19 @@ def test_eps_as_a_fraction_of_the_pixel_range_moves_whole_levels() -> None:
     raises(error.InvalidArgumentError, "eps", NeighbourhoodSampler, PIXELS, eps=per_feature, k=2)
 
 
+def test_eps_under_one_pixel_level_warns_that_nothing_moves() -> None:
+    obs = np.array([[0, 100, 255], [7, 128, 250]], np.uint8)
+    with pytest.warns(UserWarning, match="under one pixel level"):
+        sampler = NeighbourhoodSampler(PIXELS, eps=0.5 / 255, k=20, seed=0)
+    assert np.array_equal(sampler.sample(obs), np.broadcast_to(obs, (20, *obs.shape)))  # what the warning says
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        NeighbourhoodSampler(PIXELS, eps=1 / 255, k=2, seed=0)  # one level moves: no warning
+        NeighbourhoodSampler(PIXELS, eps=0.0, k=2, seed=0)  # eps 0 is a deliberate no-op
+
+
 def test_eps_in_pixel_levels_is_rejected_by_attacks_on_uint8_victims() -> None:
     victim = pixel_victim()
     obs = np.full((1, 2, 3), 100, np.uint8)
