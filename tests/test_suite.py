@@ -129,6 +129,34 @@ def test_killed_and_resumed_bench_trains_nothing_twice(smoke: dict, tmp_path: pa
     assert done["summary"]["timesteps"] == done["spec"]["timesteps"]
 
 
+def test_a_call_with_other_envs_adds_to_the_suites_reports(smoke: dict, tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "merged"
+    shutil.copytree(smoke["out"], out)
+    # A second call on another env: its cells join the suite's reports, the first call's stay.
+    more = run_bench(BenchArgs(suite="classic", envs=("rad/RiskyPath-v0",), methods=("dqn",), attacks=("none",), budget="smoke",
+                               out=str(out), progress=False))  # fmt: skip
+    assert more["ran"] and all("RiskyPath" in c for c in more["ran"])
+    rows = json.loads((out / "classic" / "returns.json").read_text())
+    risky = [r for r in rows if r["env"] == "rad/RiskyPath-v0"]
+    assert risky and {r["method"] for r in risky} == {"dqn"} and {r["attack"] for r in risky} == {"none"}
+    assert _by_key([r for r in rows if r["env"] == "CartPole-v1"]) == _by_key(smoke["returns"]), "the first call's episodes are all kept"
+    table = (out / "classic" / "table.md").read_text()
+    assert "RiskyPath" in table and "CartPole-v1" in table
+    # A call with another seed plans other cells: those are not pooled with seed 0's.
+    index = json.loads((out / "classic" / "index.json").read_text())
+    planned = {(r["env"], r["eval_env"], r["method"], r["attack"], r["param"], r["repeat"]) for r in rows}
+    assert {e["seed"] for e in index.values()} == {0} and len(index) == len(planned), "one entry per eval cell of both calls"
+    cid = next(c for c, e in index.items() if e["labels"]["env"] == "rad/RiskyPath-v0")
+    index[cid]["seed"] = 1  # as if an earlier call with --seed 1 had planned it
+    (out / "classic" / "index.json").write_text(json.dumps(index))
+    again = run_bench(BenchArgs(suite="classic", envs=("CartPole-v1",), methods=("ppo",), attacks=("none",), budget="smoke",
+                                out=str(out), progress=False))  # fmt: skip
+    assert not again["ran"], "every cell of this call was finished by the first"
+    rows = json.loads((out / "classic" / "returns.json").read_text())
+    assert not [r for r in rows if r["env"] == "rad/RiskyPath-v0"], "a cell of another seed is not pooled"
+    assert _by_key([r for r in rows if r["env"] == "CartPole-v1"]) == _by_key(smoke["returns"])
+
+
 def _subset_of(rows: list[dict]) -> list[dict]:
     return [r for r in rows if r["method"] in SUBSET["methods"] and r["attack"] in SUBSET["attacks"]]
 

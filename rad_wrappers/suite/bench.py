@@ -10,6 +10,7 @@ into ``OUT/<suite>/``. Finished cells in ``OUT/cells`` are reused (see :mod:`rad
 
 from __future__ import annotations
 
+import json
 import pathlib
 import sys
 import time
@@ -106,6 +107,54 @@ def _line(result: dict[str, Any]) -> str:
     return f"{result['kind']:9s} {result['name']}  {result['seconds']:.1f} s{score}"
 
 
+#: The suite's record of every eval cell its calls planned (``OUT/<suite>/index.json``), so that a call
+#: with other ``--envs``/``--methods``/``--attacks`` adds to the suite's reports instead of replacing them.
+INDEX = "index.json"
+
+
+def _merge_earlier(folder: pathlib.Path, plan: Any, out: pathlib.Path, results: dict[str, dict[str, Any]],
+                   families: dict[str, str], budget: str, seed: int) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, Any]], dict[str, str]]:  # fmt: skip
+    """The labels, results and families of this call's eval cells plus the finished ones that earlier calls of the
+    same suite, budget and seed planned, and records this call's in ``folder/index.json``.
+
+    An earlier cell whose labels (env, eval env, method, attack, param, repeat) this call also has, under another
+    configuration (a changed recipe gives another cell id), is left out: the current configuration's numbers stand.
+    Earlier cells of another budget or seed are kept in the index but never pooled into these reports."""
+    from rad_wrappers.suite.cells import read_done
+
+    path = folder / INDEX
+    try:
+        index = json.loads(path.read_text()) if path.is_file() else {}
+    except (OSError, ValueError):
+        index = {}
+    if not isinstance(index, dict):
+        index = {}
+    for cid, lab in plan.evals.items():
+        index[cid] = {"labels": lab, "family": families[lab["env"]], "budget": budget, "seed": seed}
+    atomic_write_json(path, index)
+    labels = dict(plan.evals)
+    merged = {cid: results[cid] for cid in labels}
+    taken = {_label_key(lab) for lab in labels.values()}
+    fams = dict(families)
+    for cid, entry in index.items():
+        if cid in labels or not isinstance(entry, dict) or entry.get("budget") != budget or entry.get("seed") != seed:
+            continue
+        lab = entry.get("labels")
+        if not isinstance(lab, dict) or _label_key(lab) in taken:
+            continue
+        done = read_done(out / "cells" / cid)  # a cell's folder is OUT/cells/<its id>
+        if done is None or "episodes" not in done:
+            continue
+        labels[cid], merged[cid] = lab, done
+        taken.add(_label_key(lab))
+        fams.setdefault(lab["env"], entry.get("family", "classic"))
+    return labels, merged, fams
+
+
+def _label_key(lab: dict[str, Any]) -> tuple[Any, ...]:
+    return (lab.get("env"), lab.get("eval_env"), lab.get("method"), lab.get("attack"), lab.get("param"), lab.get("repeat"))
+
+
 def run_bench(args: BenchArgs) -> dict[str, Any]:
     """Runs the bench of ``args``; returns the summary (also written to ``OUT/<suite>/summary.json``).
 
@@ -165,8 +214,8 @@ def run_bench(args: BenchArgs) -> dict[str, Any]:
     from rad_wrappers.suite.report import write_reports
 
     folder = out / args.suite
-    families = {i.env: i.family for i in infos}
-    report = write_reports(folder, plan.evals, results, families, budget.bootstrap_reps, args.seed)
+    labels, merged, families = _merge_earlier(folder, plan, out, results, {i.env: i.family for i in infos}, budget.name, args.seed)
+    report = write_reports(folder, labels, merged, families, budget.bootstrap_reps, args.seed)
     summary = {
         "args": asdict(args),
         "budget": asdict(budget),
