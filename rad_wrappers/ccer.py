@@ -152,7 +152,7 @@ class RegretSignal:
         neighbours = self.sampler.sample_flat(flat).reshape(n * k, -1)
         nb_rewards = self.oracle(self._oracle_view(neighbours), np.repeat(actions, k, axis=0)).reshape(n, k)
         observed = self.oracle(self._oracle_view(flat), actions) if self.reward_source == "oracle" else env_rewards
-        regret, nb_min = _core.ccer_regret(np.ascontiguousarray(observed), np.ascontiguousarray(nb_rewards))
+        regret, nb_min = _core.ccer_regret(np.asarray(observed, dtype=np.float64), np.asarray(nb_rewards, dtype=np.float64))
         return regret, nb_min, observed
 
     def compute(

@@ -143,6 +143,8 @@ def test_learned_adversary_beats_random_noise_and_nears_the_known_optimum(kind: 
         assert summary["timesteps"] == steps and summary["algo"] == ("ppo" if kind == "continuous" else "dqn")
         result = evaluate(victim, DRIFT_ID, attack="policy", adversary=str(out / "final.zip"), episodes=episodes, seed=0)
         learned = np.array(_returns(result))
+        print(f"DriftEnv eps {eps}: clean {np.mean(clean):.2f}, noise {noise.mean():.2f}, {kind} adversary seed {seed} "
+              f"{learned.mean():.2f}, optimum {optimal.mean():.2f}")  # fmt: skip
         assert result.summary["attacks"] == result.summary["steps"] and 0 < result.summary["norm_max"] <= eps + 1e-6
         # No attack inside the ball can do better than the optimum, episode by episode (same seeds) ...
         assert np.all(learned >= optimal - 1e-4), learned - optimal
