@@ -14,6 +14,7 @@ __all__ = [
     "ccer_step_one",
     "LocomotionRewardKernel",
     "HighwayRewardKernel",
+    "DmcRewardKernel",
     "AttackKernel",
     "round_toward",
     "every_mask",
@@ -93,14 +94,21 @@ class NeighbourhoodKernel:
         ``out`` of the wrong dtype raises ``DtypeError``, of the wrong shape ``ShapeError``, a
         read-only one ``InvalidArgumentError``."""
     def reseed(self, seed: int) -> None:
-        """Restarts every stream from ``seed``."""
+        """Restarts every stream from ``seed`` (undoing :meth:`reseed_rows`)."""
+    def reseed_rows(self, rows: list[int], seeds: list[int]) -> None:
+        """Gives row ``rows[j]`` the stream a fresh kernel of seed ``seeds[j]`` gives its row 0, so
+        that row draws what a one-row kernel of that seed draws (a seed per vector-env member);
+        rows not named keep their streams, and later calls never overwrite the rows set.
+        ``ShapeError`` (``seeds``) for lists of different lengths, ``InvalidArgumentError``
+        (``rows``/``seeds``) for a negative or non-int entry, a row named twice, or a row past any
+        batch the size limit allows; nothing changes on an error."""
     @property
     def k(self) -> int:
         """Samples per observation."""
 
 def ccer_step(
     sampler: NeighbourhoodKernel,
-    oracle: LocomotionRewardKernel | HighwayRewardKernel,
+    oracle: LocomotionRewardKernel | HighwayRewardKernel | DmcRewardKernel,
     obs: npt.NDArray[np.float32] | npt.NDArray[np.float64] | npt.NDArray[np.uint8],
     actions: npt.NDArray[np.float64],
     env_reward: npt.NDArray[np.float64] | None = None,
@@ -113,7 +121,7 @@ def ccer_step(
 
 def ccer_step_one(
     sampler: NeighbourhoodKernel,
-    oracle: LocomotionRewardKernel | HighwayRewardKernel,
+    oracle: LocomotionRewardKernel | HighwayRewardKernel | DmcRewardKernel,
     obs: npt.NDArray[np.float32] | npt.NDArray[np.float64] | npt.NDArray[np.uint8],
     action: float | npt.NDArray[np.float64] | npt.NDArray[np.float32] | npt.NDArray[np.int64],
     env_reward: float | None = None,
@@ -256,6 +264,56 @@ class HighwayRewardKernel:
     @property
     def vehicles(self) -> int:
         """Vehicle rows."""
+
+# --- dm-control suite oracle -------------------------------------------------
+
+@final
+class DmcRewardKernel:
+    """Analytic reward of one dm-control suite task from the flattened Dict observation and the action.
+
+    Walker, cheetah and hopper compute their centre-of-mass x-velocity (the env's
+    ``torso_subtreelinvel[0]``) and hopper its torso-over-foot height by planar forward kinematics
+    of the model given as MuJoCo's arrays; cartpole reads everything from the observation.
+
+    Args:
+        task: ``"walker-stand"``, ``"walker-walk"``, ``"walker-run"``, ``"cheetah-run"``,
+            ``"hopper-stand"``, ``"hopper-hop"``, ``"cartpole-balance"``, ``"cartpole-swingup"``,
+            ``"cartpole-balance_sparse"``, ``"cartpole-swingup_sparse"``, ``"cartpole-two_poles"``
+            or ``"cartpole-three_poles"``.
+        fields: ``(key, start, length)`` of each key of the Dict observation, back to back in
+            ``gymnasium.spaces.flatten`` order.
+        action_dim: ``model.nu``.
+        bodies: per body ``(body_parentid, body_pos, body_quat, body_ipos, body_mass)`` (not cartpole).
+        joints: per joint ``(jnt_bodyid, jnt_type, jnt_axis, jnt_pos, qpos0, jnt_qposadr, jnt_dofadr)``.
+        torso: the torso's body id.
+        foot: the foot's body id (hopper).
+    """
+
+    def __new__(
+        cls,
+        task: str,
+        *,
+        fields: list[tuple[str, int, int]],
+        action_dim: int,
+        bodies: list[tuple[int, tuple[float, float, float], tuple[float, float, float, float], tuple[float, float, float], float]]
+        | None = None,
+        joints: list[tuple[int, int, tuple[float, float, float], tuple[float, float, float], float, int, int]] | None = None,
+        torso: int | None = None,
+        foot: int | None = None,
+    ) -> Self: ...
+    def rewards(self, obs: npt.NDArray[np.float64], actions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Rewards ``[M]`` of ``obs [M, obs_dim]`` and ``actions [M, action_dim]``."""
+    def quantities(self, obs: npt.NDArray[np.float64]) -> dict[str, npt.NDArray[np.float64]]:
+        """``{"speed", "height", "upright"}``, each ``[M]``; NaN where the task reads none."""
+    @property
+    def domain(self) -> str:
+        """``"walker"``, ``"cheetah"``, ``"hopper"`` or ``"cartpole"``."""
+    @property
+    def obs_dim(self) -> int:
+        """Width of one flattened observation."""
+    @property
+    def action_dim(self) -> int:
+        """Width of one action."""
 
 # --- attacks (projection, sign steps) -------------------------------------------
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, cast
 
 import numpy as np
@@ -193,6 +193,7 @@ class NeighbourhoodSampler:
     mode: str
     include_centre: bool
     seed: int
+    row_seeds: dict[int, int]
     pixel_columns: np.ndarray | None
     _kernel: _core.NeighbourhoodKernel
 
@@ -266,6 +267,8 @@ class NeighbourhoodSampler:
         self._kernel_spec = (
             kernel_eps.tolist(), low.tolist(), high.tolist(), self.k, self.norm, self.mode, self.include_centre,
         )  # fmt: skip
+        #: Rows given a seed of their own by :meth:`reseed_rows` (row -> seed); empty after :meth:`reseed`.
+        self.row_seeds = {}
         self._kernel = self._build_kernel(self.seed)
 
     def _build_kernel(self, seed: int) -> _core.NeighbourhoodKernel:
@@ -282,7 +285,8 @@ class NeighbourhoodSampler:
         return self._kernel
 
     # Copies and pickles carry the configuration and rebuild the kernel (the extension object does
-    # not pickle); the copy's streams restart from :attr:`seed`, as after ``reseed(seed)``.
+    # not pickle); the copy's streams restart from :attr:`seed`, as after ``reseed(seed)``, and the
+    # rows in :attr:`row_seeds` from theirs, as after ``reseed_rows``.
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
         state.pop("_kernel", None)
@@ -290,7 +294,10 @@ class NeighbourhoodSampler:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self.row_seeds = dict(state.get("row_seeds", {}))
         self._kernel = self._build_kernel(self.seed)
+        if self.row_seeds:
+            self._kernel.reseed_rows(list(self.row_seeds), list(self.row_seeds.values()))
 
     def _check_eps(self, eps: Any) -> np.ndarray:
         arr = check_radius(eps, "eps")
@@ -305,9 +312,55 @@ class NeighbourhoodSampler:
         return flat
 
     def reseed(self, seed: int | None) -> None:
-        """Restart every stream from ``seed`` (``None``: fresh entropy)."""
+        """Restart every stream from ``seed`` (``None``: fresh entropy), undoing :meth:`reseed_rows`."""
         self.seed = resolve_seed(seed)
+        self.row_seeds = {}
         self._kernel.reseed(self.seed)
+
+    def reseed_rows(self, rows: Sequence[int], seeds: Sequence[int]) -> None:
+        """Give batch row ``rows[j]`` a stream of its own seed ``seeds[j]``: from then on that row
+        draws exactly what row 0 of a fresh ``NeighbourhoodSampler(..., seed=seeds[j])`` draws.
+
+        This is how one sampler serves ``N`` vector-env members that each have a seed of their own
+        (member ``i`` number for number a one-env wrapper seeded ``s_i``), in one call per batch.
+        Rows not named keep their streams (mid-way, if already drawn from); rows never set draw
+        stream ``i`` of :attr:`seed` as usual. :meth:`reseed` undoes it. The rows set are kept in
+        :attr:`row_seeds` and survive copies and pickles (which restart each stream from its seed).
+
+        Args:
+            rows: batch rows (ints >= 0), each named once.
+            seeds: one seed (an int in ``[0, 2**64)``) per entry of ``rows``.
+
+        Raises:
+            ShapeError: ``seeds`` is not as long as ``rows`` (``arg`` ``"seeds"``).
+            InvalidArgumentError: a row or seed that is not an int in range, a row named twice, or a
+                row past any batch the core's size limit allows (``arg`` ``"rows"`` / ``"seeds"``).
+                Nothing changes on an error.
+
+        Example:
+            >>> import numpy as np
+            >>> from gymnasium import spaces
+            >>> space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
+            >>> both = NeighbourhoodSampler(space, eps=0.1, k=3, seed=0)
+            >>> both.reseed_rows([0, 1], [11, 22])
+            >>> z = np.zeros((2, 2))
+            >>> own = [NeighbourhoodSampler(space, eps=0.1, k=3, seed=s).sample(z[:1])[0] for s in (11, 22)]
+            >>> bool(np.array_equal(both.sample(z), np.stack(own)))
+            True
+        """
+        if isinstance(rows, (str, bytes)) or not isinstance(rows, (Sequence, np.ndarray)):
+            raise InvalidArgumentError(f"`rows` must be a list of batch rows (ints >= 0), got {rows!r}", "rows")
+        if isinstance(seeds, (str, bytes)) or not isinstance(seeds, (Sequence, np.ndarray)):
+            raise InvalidArgumentError(f"`seeds` must be a list of seeds, one per row, got {seeds!r}", "seeds")
+        if len(rows) != len(seeds):
+            raise ShapeError(f"`seeds` has {len(seeds)} entries for {len(rows)} rows: pass one seed per row", "seeds")
+        rs = [check_int(r, "rows", 0, meaning="a batch row") for r in rows]
+        ss = [check_int(s, "seeds", 0, (1 << 64) - 1, meaning="a seed below 2**64") for s in seeds]
+        if len(set(rs)) != len(rs):
+            dup = next(r for r in rs if rs.count(r) > 1)
+            raise InvalidArgumentError(f"`rows` names row {dup} twice: name each row once, with its seed", "rows")
+        self._kernel.reseed_rows(rs, ss)
+        self.row_seeds = {**self.row_seeds, **dict(zip(rs, ss))}
 
     def flat_batch(self, obs: Any) -> tuple[np.ndarray, bool]:
         """``obs`` as a ``[N, D]`` array of the space's dtype, and whether it was a single observation."""

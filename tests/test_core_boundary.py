@@ -364,6 +364,22 @@ def _highway_kernel(**over: Any) -> _core.HighwayRewardKernel:
     return _core.HighwayRewardKernel(**kwargs)
 
 
+def _dmc_kernel_args() -> tuple[list[Any], dict[str, Any]]:
+    """A walker-walk kernel's arguments: a two-body planar model on root slides and a hinge."""
+    bodies = [(0, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0),
+              (0, (0.0, 0.0, 1.3), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 10.0),
+              (1, (0.0, 0.0, -0.3), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, -0.2), 4.0)]
+    joints = [(1, 2, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0), 0.0, 0, 0), (1, 2, (1.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 1, 1),
+              (1, 3, (0.0, 1.0, 0.0), (0.0, 0.0, 0.0), 0.0, 2, 2), (2, 3, (0.0, -1.0, 0.0), (0.0, 0.0, 0.0), 0.0, 3, 3)]
+    fields = [("height", 0, 1), ("orientations", 1, 4), ("velocity", 5, 4)]
+    return ["walker-walk"], dict(fields=fields, action_dim=2, bodies=bodies, joints=joints, torso=1, foot=None)  # fmt: skip
+
+
+def _dmc() -> _core.DmcRewardKernel:
+    args, kwargs = _dmc_kernel_args()
+    return _core.DmcRewardKernel(*args, **kwargs)
+
+
 def _valid_calls() -> dict[str, tuple[Callable[[], Any], list[Any], dict[str, Any]]]:
     """For each public callable of `_core`: how to get it (fresh each time), and a valid call."""
     obs3 = np.zeros((2, 3), dtype=np.float32)
@@ -382,6 +398,7 @@ def _valid_calls() -> dict[str, tuple[Callable[[], Any], list[Any], dict[str, An
         "NeighbourhoodKernel.sample": (lambda: sampler3().sample, [obs3], {}),
         "NeighbourhoodKernel.sample_shaped": (lambda: sampler3().sample_shaped, [obs3, np.zeros((2, 2, 3), dtype=np.float32)], {}),
         "NeighbourhoodKernel.reseed": (lambda: sampler3().reseed, [1], {}),
+        "NeighbourhoodKernel.reseed_rows": (lambda: sampler3().reseed_rows, [[0, 1], [5, 6]], {}),
         "ccer_regret": (lambda: _core.ccer_regret, [np.zeros(2), np.zeros((2, 3))], {}),
         "ccer_step": (lambda: _core.ccer_step, [_hopper_sampler(), _hopper(), hop_obs, np.zeros((2, 3)), np.zeros(2)], {}),
         "ccer_step_one": (lambda: _core.ccer_step_one, [_hopper_sampler(), _hopper(), hop_obs[0], np.zeros(3), 0.0], {}),
@@ -391,6 +408,9 @@ def _valid_calls() -> dict[str, tuple[Callable[[], Any], list[Any], dict[str, An
             contact_cost_weight=0.0, contact_force_range=(-1.0, 1.0))),  # fmt: skip
         "LocomotionRewardKernel.rewards": (lambda: _hopper().rewards, [hop_obs, np.zeros((2, 3))], {}),
         "LocomotionRewardKernel.terms": (lambda: _hopper().terms, [hop_obs, np.zeros((2, 3))], {}),
+        "DmcRewardKernel": (lambda: _core.DmcRewardKernel, *_dmc_kernel_args()),
+        "DmcRewardKernel.rewards": (lambda: _dmc().rewards, [np.ones((2, 9)), np.zeros((2, 2))], {}),
+        "DmcRewardKernel.quantities": (lambda: _dmc().quantities, [np.ones((2, 9))], {}),
         "HighwayRewardKernel": (lambda: _highway_kernel, [], {"vehicles": 5, "frames": 5, "collision_frames": 5}),
         "HighwayRewardKernel.rewards": (lambda: _highway_kernel().rewards, [hw_obs, np.array([1, 1])], {}),
         "HighwayRewardKernel.terms": (lambda: _highway_kernel().terms, [hw_obs, np.array([1, 1])], {}),
@@ -500,7 +520,7 @@ def test_no_panic_exception_leaves_any_function() -> None:
     objects = [
         _core.NeighbourhoodKernel([0.1], [-1.0], [1.0], 2, "linf", "uniform", False, 0), _core.TopFractionKernel(0.5, 10, 0),
         _core.NumpyGenerator(0), _core.HighwaySim("highway-fast-v0"), _core.HighwayVecSim("highway-fast-v0", None, 2),
-        _hopper(), _highway_kernel(), _core.AttackKernel([0.1], [-1.0], [1.0], "linf", 1.0, 0),
+        _hopper(), _highway_kernel(), _dmc(), _core.AttackKernel([0.1], [-1.0], [1.0], "linf", 1.0, 0),
     ]  # fmt: skip
     for obj in objects:
         for attr in dir(type(obj)):

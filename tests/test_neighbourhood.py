@@ -164,3 +164,65 @@ def test_sampling_into_a_reused_buffer_gives_the_same_samples() -> None:
         sampler.sample(obs, out=np.empty((4, 5, 2, 3), dtype=np.float64))
     with pytest.raises(error.DtypeError, match="out"):
         sampler.sample(obs.astype(np.float64), out=buf)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.uint8])
+def test_reseed_rows_gives_each_row_the_draws_of_a_sampler_of_its_own_seed(dtype: type) -> None:
+    import copy
+    import pickle
+
+    high = 255 if dtype == np.uint8 else 1.0
+    space = spaces.Box(0, high, shape=(2, 3), dtype=dtype)
+    obs = (np.random.default_rng(1).uniform(0.2, 0.8, size=(4, 2, 3)) * high).astype(dtype)
+    eps = 3 / 255 if dtype == np.uint8 else 0.05
+    batch = rw.NeighbourhoodSampler(space, eps=eps, k=5, seed=0)
+    plain = rw.NeighbourhoodSampler(space, eps=eps, k=5, seed=0)
+    batch.reseed_rows([3, 1], [2**64 - 1, 11])
+    assert batch.row_seeds == {3: 2**64 - 1, 1: 11}
+    own = {i: rw.NeighbourhoodSampler(space, eps=eps, k=5, seed=s) for i, s in ((1, 11), (3, 2**64 - 1))}
+    for step in range(3):
+        if step == 2:  # a copy and a pickle restart every row from its own seed
+            batch = pickle.loads(pickle.dumps(copy.deepcopy(batch)))
+            plain = rw.NeighbourhoodSampler(space, eps=eps, k=5, seed=0)
+            own = {i: rw.NeighbourhoodSampler(space, eps=eps, k=5, seed=s) for i, s in ((1, 11), (3, 2**64 - 1))}
+        got, want = batch.sample(obs), plain.sample(obs)
+        for i in (0, 2):
+            np.testing.assert_array_equal(got[i], want[i])
+        for i, sampler in own.items():
+            np.testing.assert_array_equal(got[i], sampler.sample(obs[i : i + 1])[0])
+    batch.reseed(0)
+    assert batch.row_seeds == {}
+    np.testing.assert_array_equal(batch.sample(obs), rw.NeighbourhoodSampler(space, eps=eps, k=5, seed=0).sample(obs))
+
+
+def test_reseed_rows_rejects_bad_input_and_changes_nothing() -> None:
+    space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float64)
+    obs = np.zeros((2, 3))
+    s = rw.NeighbourhoodSampler(space, eps=0.1, k=2, seed=4)
+    cases: list[tuple[object, object, type, str]] = [
+        ([0, 1], [5], error.ShapeError, "seeds"),
+        ([0], [5, 6], error.ShapeError, "seeds"),
+        ([1, 1], [5, 6], error.InvalidArgumentError, "rows"),
+        ([-1], [5], error.InvalidArgumentError, "rows"),
+        ([0.0], [5], error.InvalidArgumentError, "rows"),
+        ([True], [5], error.InvalidArgumentError, "rows"),
+        ([2**40], [5], error.InvalidArgumentError, "rows"),
+        ([0], [2**64], error.InvalidArgumentError, "seeds"),
+        ([0], [-3], error.InvalidArgumentError, "seeds"),
+        ([0], [None], error.InvalidArgumentError, "seeds"),
+        (0, [5], error.InvalidArgumentError, "rows"),
+        ([0], "5", error.InvalidArgumentError, "seeds"),
+    ]
+    for rows, seeds, cls, arg in cases:
+        with pytest.raises(cls) as info:
+            s.reseed_rows(rows, seeds)  # type: ignore[arg-type]
+        assert info.value.arg == arg, (rows, seeds)
+    assert s.row_seeds == {}
+    np.testing.assert_array_equal(s.sample(obs), rw.NeighbourhoodSampler(space, eps=0.1, k=2, seed=4).sample(obs))
+    # The kernel's own checks name the argument too.
+    with pytest.raises(error.ShapeError) as info:
+        s.kernel.reseed_rows([0, 1], [5])
+    assert info.value.arg == "seeds"
+    with pytest.raises(error.InvalidArgumentError) as info:
+        s.kernel.reseed_rows([2**63], [5])
+    assert info.value.arg == "rows"

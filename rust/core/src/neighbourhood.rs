@@ -383,6 +383,35 @@ impl NeighbourhoodSampler {
         self.streams.clear();
     }
 
+    /// Gives each row in `rows` the stream a fresh sampler of the matching seed in `seeds` gives
+    /// its row 0, so row `i` draws what a one-row sampler of seed `seeds[i]` would draw (each
+    /// vector-env member its own seed). Rows not named keep their streams (rows not yet drawn
+    /// from still start from this sampler's seed); later calls never overwrite the rows set.
+    /// [`Self::reseed`] undoes it. Nothing changes on an error.
+    ///
+    /// # Errors
+    /// [`CoreError::Shape`] on `seeds` when it is not as long as `rows`; [`CoreError::InvalidValue`]
+    /// on `rows` for a row named twice, or a row no batch could reach (`(row + 1)·K·D` past
+    /// [`crate::MAX_ELEMENTS`], as sampling that batch would be refused).
+    pub fn reseed_rows(&mut self, rows: &[usize], seeds: &[u64]) -> CoreResult<()> {
+        if rows.len() != seeds.len() {
+            return Err(CoreError::shape("seeds", format!("{} seeds (one per row of `rows`)", rows.len()), format!("{}", seeds.len())));
+        }
+        let Some(&last) = rows.iter().max() else { return Ok(()) };
+        checked_size("rows", "(largest row + 1) * k * D (samples of a batch holding that row)", &[last.saturating_add(1), self.k, self.dim()], 8)?;
+        let mut seen = std::collections::HashSet::with_capacity(rows.len());
+        if let Some(dup) = rows.iter().find(|r| !seen.insert(**r)) {
+            return Err(CoreError::invalid("rows", format!("row {dup} is named twice: name each row once, with its seed")));
+        }
+        self.ensure_streams(last + 1);
+        for (&row, &seed) in rows.iter().zip(seeds) {
+            self.streams[row] = rng::stream(seed, 0);
+        }
+        Ok(())
+    }
+
+    /// Streams `0..n`: those missing are appended from the seed, so rows set by
+    /// [`Self::reseed_rows`] (always below the current length) keep their streams.
     fn ensure_streams(&mut self, n: usize) {
         rng::extend_streams(&mut self.streams, self.seed, n);
     }
@@ -734,6 +763,63 @@ mod tests {
         assert!(matches!(open.sample(inf.view()), Err(CoreError::InvalidValue { arg: "obs", .. })));
         let inf32 = inf.mapv(|v| v as f32);
         assert!(matches!(open.sample(inf32.view()), Err(CoreError::InvalidValue { arg: "obs", .. })));
+    }
+
+    /// Row `i` after `reseed_rows` draws what row 0 of a fresh sampler of seed `s_i` draws (also
+    /// on later calls), other rows keep their streams, and rows past the set ones start from the
+    /// sampler's seed as before.
+    #[test]
+    fn reseed_rows_gives_each_row_the_first_stream_of_its_seed() {
+        let obs = Array2::from_shape_fn((4, 3), |(i, j)| (i as f64 - j as f64) * 0.1);
+        let fresh = |seed: u64| {
+            let ball = Ball::new(Norm::Linf, vec![0.1]).unwrap_or_else(|e| unreachable!("{e}"));
+            NeighbourhoodSampler::new(ball, 5, Mode::Uniform, false, vec![-5.0; 3], vec![5.0; 3], seed).unwrap_or_else(|e| unreachable!("{e}"))
+        };
+        let mut plain = fresh(42);
+        let mut set = fresh(42);
+        set.reseed_rows(&[2, 0], &[7, 9]).unwrap_or_else(|e| unreachable!("{e}"));
+        let (mut one7, mut one9) = (fresh(7), fresh(9));
+        for call in 0..3 {
+            let want = plain.sample(obs.view()).unwrap_or_else(|e| unreachable!("{e}"));
+            let got = set.sample(obs.view()).unwrap_or_else(|e| unreachable!("{e}"));
+            let r7 = one7.sample(obs.slice(ndarray::s![2..3, ..])).unwrap_or_else(|e| unreachable!("{e}"));
+            let r9 = one9.sample(obs.slice(ndarray::s![0..1, ..])).unwrap_or_else(|e| unreachable!("{e}"));
+            assert_eq!(got.slice(ndarray::s![2, .., ..]), r7.slice(ndarray::s![0, .., ..]), "call {call}");
+            assert_eq!(got.slice(ndarray::s![0, .., ..]), r9.slice(ndarray::s![0, .., ..]), "call {call}");
+            for i in [1, 3] {
+                assert_eq!(got.slice(ndarray::s![i, .., ..]), want.slice(ndarray::s![i, .., ..]), "call {call}, row {i}");
+            }
+        }
+        // Setting one row after draws leaves the others mid-stream, and a smaller batch first does
+        // not lose the set rows; reseed restarts everything from the seed.
+        let mut a = fresh(42);
+        a.reseed_rows(&[3], &[11]).unwrap_or_else(|e| unreachable!("{e}"));
+        let _ = a.sample(obs.slice(ndarray::s![0..2, ..])).unwrap_or_else(|e| unreachable!("{e}"));
+        let got = a.sample(obs.view()).unwrap_or_else(|e| unreachable!("{e}"));
+        let r11 = fresh(11).sample(obs.slice(ndarray::s![3..4, ..])).unwrap_or_else(|e| unreachable!("{e}"));
+        assert_eq!(got.slice(ndarray::s![3, .., ..]), r11.slice(ndarray::s![0, .., ..]));
+        a.reseed(42);
+        assert_eq!(a.sample(obs.view()).ok(), fresh(42).sample(obs.view()).ok());
+        // No rows: nothing changes.
+        let mut b = fresh(42);
+        b.reseed_rows(&[], &[]).unwrap_or_else(|e| unreachable!("{e}"));
+        assert_eq!(b.sample(obs.view()).ok(), fresh(42).sample(obs.view()).ok());
+    }
+
+    /// Bad `reseed_rows` arguments are typed errors on the argument, and change nothing.
+    #[test]
+    fn reseed_rows_rejects_bad_input_without_change() {
+        let obs = Array2::from_shape_fn((2, 3), |(i, j)| (i as f64 - j as f64) * 0.1);
+        let base = sampler(Norm::Linf, vec![0.1], Mode::Uniform, 3, -5.0, 5.0, 5);
+        let want = base.clone().sample(obs.view()).ok();
+        let mut s = base.clone();
+        assert!(matches!(s.reseed_rows(&[0, 1], &[3]), Err(CoreError::Shape { arg: "seeds", .. })));
+        assert!(matches!(s.reseed_rows(&[0], &[3, 4]), Err(CoreError::Shape { arg: "seeds", .. })));
+        assert!(matches!(s.reseed_rows(&[1, 1], &[3, 4]), Err(CoreError::InvalidValue { arg: "rows", .. })));
+        for row in [usize::MAX, 1 << 40, crate::error::MAX_ELEMENTS] {
+            assert!(matches!(s.reseed_rows(&[0, row], &[3, 4]), Err(CoreError::InvalidValue { arg: "rows", .. })), "row {row}");
+        }
+        assert_eq!(s.sample(obs.view()).ok(), want);
     }
 
     /// Sizes sized by the caller are checked before allocating: a huge `k` fails on `k` at

@@ -193,6 +193,18 @@ impl NeighbourhoodKernel {
         })
     }
 
+    /// Gives row `rows[j]` the stream a fresh kernel of seed `seeds[j]` gives its row 0 (one seed
+    /// per vector-env member); the other rows keep theirs. See `_core.pyi`.
+    fn reseed_rows(&self, rows: Vec<PyIndex>, seeds: Vec<PyIndex>) -> PyResult<()> {
+        crate::error::guard_py(|| {
+            guarded(|| {
+                let rows = rows.iter().map(|r| r.get::<usize>("rows")).collect::<Result<Vec<_>, _>>()?;
+                let seeds = seeds.iter().map(|s| s.get::<u64>("seeds")).collect::<Result<Vec<_>, _>>()?;
+                lock(&self.inner, SAMPLER)?.reseed_rows(&rows, &seeds)
+            })
+        })
+    }
+
     /// Samples per observation.
     #[getter]
     fn k(&self) -> PyResult<usize> {

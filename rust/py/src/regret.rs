@@ -4,7 +4,7 @@
 use crate::args::{describe, f64_array, rows_of, ObsArray};
 use crate::error::{guarded, lock, to_py};
 use crate::neighbourhood::NeighbourhoodKernel;
-use crate::oracles::{highway::HighwayRewardKernel, mujoco::LocomotionRewardKernel};
+use crate::oracles::{dmc::DmcRewardKernel, highway::HighwayRewardKernel, mujoco::LocomotionRewardKernel};
 use crate::with_obs;
 use ndarray::{ArrayView1, ArrayView2};
 use numpy::{IntoPyArray, PyArray1};
@@ -34,6 +34,7 @@ pub fn ccer_regret<'py>(py: Python<'py>, reward: &Bound<'py, PyAny>, neighbour_r
 enum Model<'py> {
     Locomotion(PyRef<'py, LocomotionRewardKernel>),
     Highway(PyRef<'py, HighwayRewardKernel>),
+    Dmc(PyRef<'py, DmcRewardKernel>),
 }
 
 impl<'py> Model<'py> {
@@ -44,9 +45,12 @@ impl<'py> Model<'py> {
         if let Ok(k) = oracle.cast::<HighwayRewardKernel>() {
             return Ok(Model::Highway(k.borrow()));
         }
+        if let Ok(k) = oracle.cast::<DmcRewardKernel>() {
+            return Ok(Model::Dmc(k.borrow()));
+        }
         Err(CoreError::invalid(
             "oracle",
-            format!("got {}: pass an analytic oracle kernel (LocomotionRewardKernel or HighwayRewardKernel)", describe(oracle)),
+            format!("got {}: pass an analytic oracle kernel (LocomotionRewardKernel, HighwayRewardKernel or DmcRewardKernel)", describe(oracle)),
         ))
     }
 
@@ -54,6 +58,7 @@ impl<'py> Model<'py> {
         match self {
             Model::Locomotion(k) => &k.inner,
             Model::Highway(k) => &k.inner,
+            Model::Dmc(k) => &k.inner,
         }
     }
 }

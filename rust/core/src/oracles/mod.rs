@@ -1,6 +1,7 @@
 //! Analytic reward oracles `R(s, a)`: rewards of states the env is not in,
 //! computed from observation and action alone.
 
+pub mod dmc;
 pub mod highway;
 pub mod mujoco;
 
@@ -26,5 +27,11 @@ impl RewardModel for highway::HighwayReward {
             return Err(CoreError::shape("actions", "[M, 1] discrete action codes", format!("{:?}", actions.shape())));
         }
         self.rewards(obs, actions.column(0))
+    }
+}
+
+impl RewardModel for dmc::DmcReward {
+    fn rewards_batch(&self, obs: ArrayView2<f64>, actions: ArrayView2<f64>) -> CoreResult<Array1<f64>> {
+        self.rewards(obs, actions)
     }
 }

@@ -2,6 +2,7 @@
 
 use pyo3::prelude::*;
 
+pub(crate) mod dmc;
 pub(crate) mod highway;
 pub(crate) mod mujoco;
 
@@ -9,5 +10,6 @@ pub(crate) mod mujoco;
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     mujoco::register(m)?;
     highway::register(m)?;
+    dmc::register(m)?;
     Ok(())
 }
