@@ -6,6 +6,10 @@
 # per-env differences. RAD-PPO takes the same settings: the CCER advantage is the only change.
 # `timesteps` is the training budget of each `rad bench --budget`.
 ccer: {eps: 3/255, k: 10, norm: linf}
+# Training scores the neighbours with the analytic oracle (Rust, fused with the sampling; +38 % on a Hopper
+# step), not for_env's default simulation oracle (exact up to the clipped velocities, but ~9x a Hopper step
+# at K = 10: docs/oracles-mujoco.md). Every MuJoCo result in docs/ was trained this way.
+oracle: {prefer: analytic}
 n_envs: 1
 ppo: &ppo
   policy: MlpPolicy

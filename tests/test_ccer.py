@@ -222,7 +222,7 @@ def test_fused_path_gives_the_general_paths_numbers(env_id: str, source: str) ->
     if env_id.startswith("highway"):
         import highway_env  # noqa: F401
     env = gym.make(env_id)
-    oracle = rw.oracles.for_env(env)
+    oracle = rw.oracles.for_env(env, prefer="analytic")
     obs, _ = env.reset(seed=0)
     env.action_space.seed(0)
     fused = rw.ccer.RegretSignal(env.observation_space, oracle, 3 / 255, 10, "linf", "uniform", 7, source, False)

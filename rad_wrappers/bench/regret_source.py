@@ -22,7 +22,7 @@ def run(env_id: str = "Hopper-v5", steps: int = 2000, seed: int = 0) -> list[dic
     rows = []
     for source in ("env", "oracle"):
         base = gym.make(env_id)
-        env = CCERReward(base, for_env(base), eps=3 / 255, k=10, seed=seed, reward_source=source)
+        env = CCERReward(base, for_env(base, prefer="analytic"), eps=3 / 255, k=10, seed=seed, reward_source=source)
         env.reset(seed=seed)
         random_action = RandomActions(env, seed)
         regrets = []

@@ -38,7 +38,7 @@ def run(steps: int = 2000, rounds: int = 15) -> list[dict[str, Any]]:
         n = max(50, int(steps * share))
         bare = gym.make(env_id)
         wrapped = gym.make(env_id)
-        wrapped = CCERReward(wrapped, for_env(wrapped), eps=3 / 255, k=10, seed=0)
+        wrapped = CCERReward(wrapped, for_env(wrapped, prefer="analytic"), eps=3 / 255, k=10, seed=0)
         bare.action_space.seed(0)
         actions = [bare.action_space.sample() for _ in range(n)]
         t_bare, t_ccer = [], []

@@ -49,6 +49,21 @@ class RewardOracle(ABC):
         return None
 
 
+class EnvOracle:
+    """A mixin for the oracles built from the env they serve (``cls(env)``): :meth:`supports`."""
+
+    @classmethod
+    def supports(cls, env: Any) -> bool:
+        """Whether ``cls(env)`` would succeed (:func:`~rad_wrappers.oracles.for_env` asks this)."""
+        from rad_wrappers.error import InvalidArgumentError
+
+        try:
+            cls(env)  # type: ignore[call-arg]
+        except (OracleError, InvalidArgumentError):
+            return False
+        return True
+
+
 class KernelOracle(RewardOracle):
     """An oracle whose arithmetic lives in a Rust kernel of ``rad_wrappers._core``.
 

@@ -7,7 +7,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from rad_wrappers.error import InvalidArgumentError, OracleError, ShapeError
-from rad_wrappers.oracles.base import KernelOracle
+from rad_wrappers.oracles.base import EnvOracle, KernelOracle
 
 __all__ = ["MujocoLocomotionReward"]
 
@@ -22,7 +22,7 @@ _OLDER = {"hopper": "Hopper", "walker2d": "Walker2d", "half_cheetah": "HalfCheet
 _UNBOUNDED = (float("-inf"), float("inf"))
 
 
-class MujocoLocomotionReward(KernelOracle):
+class MujocoLocomotionReward(EnvOracle, KernelOracle):
     """Reward ``R(s, a)`` of Hopper-v5, Walker2d-v5, HalfCheetah-v5 or Ant-v5 from observation and action.
 
     The weights, healthy ranges and observation layout are read from the env
@@ -94,15 +94,6 @@ class MujocoLocomotionReward(KernelOracle):
                 "pass a stock env or a CallableOracle of your own reward",
                 "env",
             )
-
-    @classmethod
-    def supports(cls, env: Any) -> bool:
-        """Whether ``MujocoLocomotionReward(env)`` would succeed (``for_env`` asks this)."""
-        try:
-            cls(env)
-        except (OracleError, InvalidArgumentError):
-            return False
-        return True
 
     @property
     def obs_dim(self) -> int:

@@ -7,26 +7,38 @@ from typing import Any
 from rad_wrappers.error import InvalidArgumentError
 from rad_wrappers.oracles.base import RewardOracle
 from rad_wrappers.oracles.callable import CallableOracle
+from rad_wrappers.oracles.dmc import DmcReward
 from rad_wrappers.oracles.highway import HighwayReward
 from rad_wrappers.oracles.learned import LearnedRewardModel
 from rad_wrappers.oracles.mujoco import MujocoLocomotionReward
+from rad_wrappers.oracles.simulation import MujocoSimulationReward
+from rad_wrappers.validation import check_choice
 
 __all__ = ["for_env"]
 
-_ANALYTIC = (MujocoLocomotionReward, HighwayReward)
+_SIMULATION: tuple[Any, ...] = (MujocoSimulationReward,)
+_ANALYTIC: tuple[Any, ...] = (MujocoLocomotionReward, HighwayReward, DmcReward)
+_PREFER = ("simulation", "analytic")
 
 
-def for_env(env: Any, **kwargs: Any) -> RewardOracle:
-    """The exact or analytic reward oracle where one exists for ``env``, a :class:`LearnedRewardModel` otherwise.
+def for_env(env: Any, prefer: str = "simulation", **kwargs: Any) -> RewardOracle:
+    """The exact, simulation or analytic reward oracle where one exists for ``env``, a :class:`LearnedRewardModel` otherwise.
 
     The candidates, in order: the env's own exact ``reward_of(observations, actions)`` when its
     unwrapped core has one (such as :class:`~rad_wrappers.envs.RiskyPathEnv`), as an exact
-    :class:`CallableOracle`; :class:`MujocoLocomotionReward`, then :class:`HighwayReward`, the
-    first whose ``supports(env)`` says yes built as ``cls(env)``. Otherwise the learned model
-    is built for the env's observation and action spaces (a vector env's single-member spaces).
+    :class:`CallableOracle`; with ``prefer="simulation"`` (the default)
+    :class:`~rad_wrappers.oracles.simulation.MujocoSimulationReward` (the v5 MuJoCo envs: one
+    simulated env step per neighbour, correlation ≥ 0.986 with the env reward, but ~9× a bare
+    Hopper step at K = 10, see docs/oracles-mujoco.md); then :class:`MujocoLocomotionReward`, :class:`HighwayReward`, then
+    :class:`DmcReward` (dm-control's walker, cheetah, hopper and cartpole tasks), the first whose
+    ``supports(env)`` says yes built as ``cls(env)``. Otherwise the learned model is built for the
+    env's observation and action spaces (a vector env's single-member spaces; other dm-control
+    tasks, such as ``dm_control/finger-spin-v0``, get it over their flattened Dict observation).
 
     Args:
         env: a gymnasium ``Env`` (possibly wrapped) or ``VectorEnv``.
+        prefer: ``"simulation"`` tries the simulation oracle first; ``"analytic"`` skips it (the fast
+            option: the analytic oracles run in Rust, fused with the sampling).
         **kwargs: arguments of :class:`LearnedRewardModel` (``hidden``, ``lr``, ``seed``, ...);
             they configure the learned fallback only, and are ignored when an analytic oracle is chosen.
 
@@ -41,10 +53,12 @@ def for_env(env: Any, **kwargs: Any) -> RewardOracle:
         >>> type(oracle).__name__, oracle.is_fitted
         ('LearnedRewardModel', False)
     """
+    check_choice(prefer, "prefer", _PREFER)
     reward_of = getattr(getattr(env, "unwrapped", None), "reward_of", None)
     if callable(reward_of):
         return CallableOracle(reward_of, exact=True)
-    for cls in _ANALYTIC:
+    candidates = (_SIMULATION if prefer == "simulation" else ()) + _ANALYTIC
+    for cls in candidates:
         supports = getattr(cls, "supports", None)
         if supports is not None and supports(env):
             return cls(env)

@@ -81,7 +81,8 @@ def default_oracle(env: gym.Env[Any, Any], seed: int | None = None, **kwargs: An
     An env whose unwrapped core has an exact ``reward_of(observations, actions)`` (such as
     :class:`~rad_wrappers.envs.RiskyPathEnv`) gets it as an exact
     :class:`~rad_wrappers.oracles.CallableOracle`; otherwise :func:`rad_wrappers.oracles.for_env`
-    (the analytic MuJoCo/highway oracles, else a learned reward model; ``kwargs`` configure it).
+    (the simulation or analytic MuJoCo oracle, the analytic highway and dm-control ones, else a learned
+    reward model; ``kwargs`` configure it: ``prefer`` and the learned model's arguments).
     """
     from rad_wrappers.oracles import for_env
 

@@ -1,0 +1,219 @@
+"""``python -m rad_wrappers.bench.simulation_oracle``: cost and fidelity of ``MujocoSimulationReward``.
+
+Default (cost): one run times the unwrapped Hopper-v5 step, the step under ``CCERReward`` with the
+analytic oracle (``MujocoLocomotionReward``, fused Rust path) and under ``CCERReward`` with the
+simulation oracle (``mujoco.rollout`` on ``--nthread`` threads), K = 10, eps = 3/255, over the same
+seeded random actions, timed in alternating rounds (fastest round reported, the least disturbed by
+other work on the machine).
+
+``--fidelity``: for every served env, the analytic (where it exists), simulation and learned oracles
+side by side against the env's reward on random-action rollouts and on the rollouts of a briefly
+trained SB3 PPO policy: correlation, largest and mean error, and the share of steps whose regret
+``R(z, a) − min_s R(s, a)`` the clip at 0 removes under each oracle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+
+from rad_wrappers.ccer import CCERReward
+from rad_wrappers.neighbourhood import NeighbourhoodSampler
+from rad_wrappers.oracles.base import RewardOracle
+from rad_wrappers.oracles.learned import LearnedRewardModel
+from rad_wrappers.oracles.mujoco import MujocoLocomotionReward
+from rad_wrappers.oracles.simulation import MujocoSimulationReward
+
+EPS, K = 3 / 255, 10
+
+
+# --------------------------------------------------------------------------- cost
+
+
+def _roll(env: gym.Env[Any, Any], actions: list[Any]) -> float:
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    return time.perf_counter() - t0
+
+
+def cost(env_id: str = "Hopper-v5", steps: int = 1000, rounds: int = 9, nthread: int = 2) -> dict[str, Any]:
+    """µs per step of the bare env, ``CCERReward`` (analytic) and ``CCERReward`` (simulation), and the ratios."""
+    bare = gym.make(env_id)
+    analytic_env = gym.make(env_id)
+    analytic = CCERReward(analytic_env, MujocoLocomotionReward(analytic_env), eps=EPS, k=K, seed=0)
+    sim_env = gym.make(env_id)
+    simulated = CCERReward(sim_env, MujocoSimulationReward(sim_env, nthread=nthread), eps=EPS, k=K, seed=0)
+    bare.action_space.seed(0)
+    actions = [bare.action_space.sample() for _ in range(steps)]
+    times: dict[str, list[float]] = {"bare": [], "analytic": [], "simulation": []}
+    for _ in range(rounds):
+        for name, env in (("bare", bare), ("analytic", analytic), ("simulation", simulated)):
+            times[name].append(_roll(env, actions))
+    us = {name: min(t) / steps * 1e6 for name, t in times.items()}
+    return {
+        "env": env_id,
+        "steps": steps,
+        "rounds": rounds,
+        "nthread": nthread,
+        "k": K,
+        **{f"{name}_us": v for name, v in us.items()},
+        "analytic_over_bare": us["analytic"] / us["bare"],
+        "simulation_over_bare": us["simulation"] / us["bare"],
+        "simulation_added_over_analytic_added": (us["simulation"] - us["bare"]) / max(us["analytic"] - us["bare"], 1e-9),
+    }
+
+
+# --------------------------------------------------------------------------- fidelity
+
+
+def _rollout(env: gym.Env[Any, Any], steps: int, seed: int, policy: Callable[[Any], Any] | None) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    space: Any = env.action_space
+    low, high = space.low, space.high
+    obs, _ = env.reset(seed=seed)
+    seen, taken, paid = [], [], []
+    for _ in range(steps):
+        action = rng.uniform(low, high).astype(space.dtype) if policy is None else policy(obs)
+        next_obs, reward, terminated, truncated, _ = env.step(action)
+        seen.append(np.array(obs))
+        taken.append(np.array(action))
+        paid.append(float(reward))
+        obs = next_obs
+        if terminated or truncated:
+            obs, _ = env.reset()
+    return {"obs": np.stack(seen), "act": np.stack(taken), "reward": np.asarray(paid)}
+
+
+def _fit_learned(env: gym.Env[Any, Any], data: dict[str, np.ndarray], seed: int) -> LearnedRewardModel:
+    model = LearnedRewardModel(env.observation_space, env.action_space, seed=seed)
+    for i in range(0, len(data["reward"]), 8):
+        model.update(data["obs"][i : i + 8], data["act"][i : i + 8], data["reward"][i : i + 8])
+    return model
+
+
+def _score(oracle: RewardOracle, env: gym.Env[Any, Any], data: dict[str, np.ndarray], seed: int) -> dict[str, float]:
+    """Agreement with the env reward, and the share of regrets clipped to 0 (K = 10, eps = 3/255)."""
+    env_r = data["reward"]
+    pred = oracle(data["obs"], data["act"])
+    err = np.abs(pred - env_r)
+    corr = float(np.corrcoef(pred, env_r)[0, 1]) if pred.std() > 0 and env_r.std() > 0 else float("nan")
+    sampler = NeighbourhoodSampler(env.observation_space, eps=EPS, k=K, seed=seed)
+    nb = sampler.sample(data["obs"].astype(env.observation_space.dtype))
+    n = len(env_r)
+    nb_r = oracle(nb.reshape(n * K, -1), np.repeat(data["act"], K, axis=0)).reshape(n, K)
+    nb_min = nb_r.min(axis=1)
+    return {
+        "corr": corr,
+        "max_err": float(err.max()),
+        "mean_err": float(err.mean()),
+        # reward_source="env": R(z, a) is the env's reward; the clip removes env_r − min < 0.
+        "clipped_env": float(np.mean(env_r - nb_min < 0)),
+        # reward_source="oracle": R(z, a) is the oracle's; the clip removes oracle(z) − min < 0.
+        "clipped_oracle": float(np.mean(pred - nb_min < 0)),
+    }
+
+
+def _train_policy(env_id: str, timesteps: int, seed: int) -> Callable[[Any], Any]:
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    model = PPO("MlpPolicy", gym.make(env_id), seed=seed, device="cpu", verbose=0)
+    model.learn(timesteps)
+
+    def act(obs: Any) -> Any:
+        return model.predict(obs, deterministic=True)[0]
+
+    return act
+
+
+def fidelity(
+    env_ids: list[str] | None = None, steps: int = 2000, fit_steps: int = 3000, policy_steps: int = 20000, seed: int = 0
+) -> list[dict[str, Any]]:
+    """One row per (env, rollout kind, oracle): the figures of :func:`_score`.
+
+    The learned model is fitted on ``fit_steps`` transitions of the same kind (random or policy)
+    drawn with ``seed + 1`` and scored on the ``steps`` held-out ones of ``seed``.
+    ``policy_steps = 0`` skips the trained-policy rollouts.
+    """
+    rows = []
+    for env_id in env_ids or list(MujocoSimulationReward.supported_envs):
+        env = gym.make(env_id)
+        kinds: list[tuple[str, Callable[[Any], Any] | None]] = [("random", None)]
+        if policy_steps > 0:
+            t0 = time.perf_counter()
+            kinds.append((f"PPO {policy_steps // 1000}k", _train_policy(env_id, policy_steps, seed)))
+            print(f"  trained PPO on {env_id} for {policy_steps} steps in {time.perf_counter() - t0:.0f} s", flush=True)
+        for kind, policy in kinds:
+            data = _rollout(env, steps, seed, policy)
+            oracles: list[tuple[str, RewardOracle]] = []
+            if MujocoLocomotionReward.supports(env):
+                oracles.append(("analytic", MujocoLocomotionReward(env)))
+            oracles.append(("simulation", MujocoSimulationReward(env)))
+            oracles.append(("learned", _fit_learned(env, _rollout(env, fit_steps, seed + 1, policy), seed)))
+            clipped = _clipped_share(oracles, data)
+            for name, oracle in oracles:
+                rows.append({"env": env_id, "rollout": kind, "oracle": name, "steps": steps, "clipped_obs": clipped, **_score(oracle, env, data, seed)})
+        env.close()
+    return rows
+
+
+def _clipped_share(oracles: list[tuple[str, RewardOracle]], data: dict[str, np.ndarray]) -> float:
+    """Share of steps whose observed velocities sit at Hopper's / Walker2d's ±10 clip (0 elsewhere)."""
+    sim = next(o for name, o in oracles if name == "simulation")
+    assert isinstance(sim, MujocoSimulationReward)
+    if sim.env_id not in ("Hopper-v5", "Walker2d-v5"):
+        return 0.0
+    _, qvel = sim.states(data["obs"])
+    return float(np.mean(np.abs(qvel).max(axis=1) >= 10.0))
+
+
+def fidelity_table(rows: list[dict[str, Any]]) -> str:
+    """The rows as a markdown table."""
+    lines = [
+        "| env | rollout | oracle | correlation | max abs error | mean abs error | regret clipped, R(z,a) = env reward | regret clipped, R(z,a) = oracle | steps with qvel at the ±10 clip |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        corr = "—" if np.isnan(r["corr"]) else f"{r['corr']:.4f}"
+        lines.append(
+            f"| {r['env']} | {r['rollout']} | {r['oracle']} | {corr} | {r['max_err']:.2e} | {r['mean_err']:.2e} "
+            f"| {r['clipped_env']:.1%} | {r['clipped_oracle']:.1%} | {r['clipped_obs']:.1%} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Prints the cost comparison, or with ``--fidelity`` the fidelity table."""
+    parser = argparse.ArgumentParser(prog="python -m rad_wrappers.bench.simulation_oracle", description=__doc__)
+    parser.add_argument("--fidelity", action="store_true", help="the fidelity table instead of the cost")
+    parser.add_argument("--steps", type=int, default=None, help="timed steps per round (cost, 1000) or scored steps per env (fidelity, 2000)")
+    parser.add_argument("--rounds", type=int, default=9, help="cost: timed rounds per variant")
+    parser.add_argument("--nthread", type=int, default=2, help="cost: mujoco.rollout threads")
+    parser.add_argument("--env", action="append", default=None, help="fidelity: env id (repeat; default all served)")
+    parser.add_argument("--fit-steps", type=int, default=3000, help="fidelity: transitions the learned model fits on")
+    parser.add_argument("--policy-steps", type=int, default=20000, help="fidelity: PPO training steps (0 skips)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    if args.fidelity:
+        rows = fidelity(args.env, args.steps or 2000, args.fit_steps, args.policy_steps, args.seed)
+        print(fidelity_table(rows))
+        return
+    c = cost(steps=args.steps or 1000, rounds=args.rounds, nthread=args.nthread)
+    print(f"{c['env']}, K = {c['k']}, eps = 3/255, {c['steps']} random-action steps x {c['rounds']} rounds (fastest round)")
+    print(f"  unwrapped step                      {c['bare_us']:8.1f} us")
+    print(f"  CCERReward(analytic) step           {c['analytic_us']:8.1f} us  ({c['analytic_over_bare']:.2f}x unwrapped)")
+    print(f"  CCERReward(simulation, {c['nthread']} threads) {c['simulation_us']:8.1f} us  ({c['simulation_over_bare']:.2f}x unwrapped)")
+    print(f"  added time, simulation / analytic   {c['simulation_added_over_analytic_added']:8.1f}x")
+
+
+if __name__ == "__main__":
+    main()
