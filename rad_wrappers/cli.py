@@ -138,7 +138,7 @@ def _train_parser() -> argparse.ArgumentParser:
 
     p = argparse.ArgumentParser(prog="rad train", description=_first_paragraph("rad_wrappers.train"))
     p.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
-    p.add_argument("--env", required=True, help="a gymnasium env id (highway-env, MuJoCo, ALE/..., classic control, rad/...)")
+    p.add_argument("--env", required=True, help="a gymnasium env id (highway-env, MuJoCo, ALE/..., dm_control/..., classic control, rad/...)")
     p.add_argument("--timesteps", type=_int_at_least(1, "timesteps"), default=None,
                    help="total env steps (required; not for rad-drn-util, which trains for the recipe's n_episodes episodes)")  # fmt: skip
     p.add_argument("--seed", type=_int_at_least(0, "seed"), default=0, help="seed of the model, the envs and the neighbourhoods")
@@ -534,7 +534,7 @@ def _bench_parser() -> argparse.ArgumentParser:
         "(no flags: the demo suite).",
         epilog="The micro-benchmarks of docs/benchmarks.md are `python -m rad_wrappers.bench`.",
     )
-    p.add_argument("--suite", default="demo", help="demo (default), highway, mujoco, atari, classic or all")
+    p.add_argument("--suite", default="demo", help="demo (default), highway, mujoco, atari, dmc, classic or all")
     p.add_argument("--envs", type=_names, nargs="+", default=None, help="env ids, space- or comma-separated (default: the suite's)")
     p.add_argument("--methods", type=_names, nargs="+", default=None, help="methods (default: all, each where its action space allows; the demo suite: dqn rad-drn rad-drn-util)")
     p.add_argument("--attacks", type=_names, nargs="+", default=None, help="attacks (default: all)")

@@ -26,6 +26,11 @@ What is captured, by env family (:func:`family_of`):
   its attributes into the live env, with the copy's back-references (observation and action
   types point at their env) re-pointed to the live env. The live env keeps its viewer and its
   ``observation_space``/``action_space`` objects (their samplers' random state is not env state).
+- ``"dm_control"`` (a dm-control suite env through shimmy's ``DmControlCompatibilityV0``, the
+  ``dm_control/<domain>-<task>-v0`` ids): a full ``mj_copyData`` copy of the physics' ``mjData``
+  (``physics.get_state()`` alone misses the warm start and the derived quantities, so a replay from
+  it drifts), the plain attributes of the ``control.Environment`` (step count, reset flag) and of its
+  task (hopper's and cheetah's timeout counters), and the task's ``RandomState``.
 - ``"twin"`` (the Rust twin of highway-env, :class:`rad_wrappers.highway.TwinEnv`): the simulator's own
   ``snapshot()`` / ``restore()`` (a clone of the whole Rust simulator, generator included).
 - ``"generic"``: the same deep copy, but only after checking, on the first snapshot of an env,
@@ -68,7 +73,7 @@ from rad_wrappers.error import RadError
 
 __all__ = ["Snapshot", "SnapshotError", "snapshot", "restore", "family_of", "FAMILIES"]
 
-FAMILIES = ("mujoco", "ale", "highway", "twin", "generic")
+FAMILIES = ("mujoco", "ale", "highway", "dm_control", "twin", "generic")
 
 # Keys of an unwrapped env that are not state (the physics and emulator handles, the viewers).
 _SKIPPED_KEYS = {"env", "model", "data", "ale", "viewer", "mujoco_renderer", "_record_video_wrapper", "_viewer_env"}
@@ -83,9 +88,9 @@ class Snapshot:
     """The state of one env at one moment; restore it with :func:`restore` (any number of times).
 
     Attributes:
-        family: ``"mujoco"``, ``"ale"``, ``"highway"``, ``"twin"`` or ``"generic"``.
+        family: ``"mujoco"``, ``"ale"``, ``"highway"``, ``"dm_control"``, ``"twin"`` or ``"generic"``.
         core: the family's own state (``{"state", "data"}`` for MuJoCo, ``{"state", "arm"}`` for ALE,
-            a deep copy otherwise).
+            ``{"state", "data", "env", "task", "random"}`` for dm-control, a deep copy otherwise).
         chain: the wrapper classes from the outside in, then the unwrapped env's class.
         layers: the plain attributes of each wrapper, in the order of ``chain``.
         attributes: the plain attributes of the unwrapped env (``mujoco``/``ale``/``twin``).
@@ -101,8 +106,8 @@ class Snapshot:
 
     @property
     def integration_state(self) -> np.ndarray | None:
-        """MuJoCo's ``mjSTATE_INTEGRATION`` vector at the snapshot (``None`` for other families)."""
-        return self.core["state"] if self.family == "mujoco" else None
+        """MuJoCo's ``mjSTATE_INTEGRATION`` vector at the snapshot (MuJoCo and dm-control; ``None`` for other families)."""
+        return self.core["state"] if self.family in ("mujoco", "dm_control") else None
 
 
 def _is_plain(value: Any, depth: int = 0) -> bool:
@@ -154,7 +159,7 @@ def _wrappers(env: gym.Env[Any, Any]) -> list[gym.Wrapper[Any, Any, Any, Any]]:
 
 
 def family_of(env: gym.Env[Any, Any]) -> str:
-    """The snapshot family of ``env``: ``"mujoco"``, ``"ale"``, ``"highway"``, ``"twin"`` or ``"generic"``."""
+    """The snapshot family of ``env``: ``"mujoco"``, ``"ale"``, ``"highway"``, ``"dm_control"``, ``"twin"`` or ``"generic"``."""
     u = env.unwrapped
     try:
         from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
@@ -167,9 +172,59 @@ def family_of(env: gym.Env[Any, Any]) -> str:
         return "ale"
     if type(u).__module__.startswith("highway_env"):
         return "highway"
+    if _dm_control_physics(u) is not None:
+        return "dm_control"
     if type(u).__module__.startswith("rad_wrappers.highway") and hasattr(u, "snapshot") and hasattr(u, "restore"):
         return "twin"
     return "generic"
+
+
+def _dm_control_physics(u: Any) -> Any:
+    """The ``Physics`` of a shimmy-wrapped dm-control suite env (``control.Environment``), else ``None``."""
+    if not type(u).__module__.startswith("shimmy.dm_control"):
+        return None
+    inner = vars(u).get("_env")
+    try:
+        from dm_control.rl import control
+    except ImportError:  # pragma: no cover - dm-control is a dependency
+        return None
+    return inner.physics if isinstance(inner, control.Environment) else None
+
+
+def _integration_state(model: Any, data: Any) -> np.ndarray:
+    import mujoco
+
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.empty(mujoco.mj_stateSize(model, spec), dtype=np.float64)
+    mujoco.mj_getState(model, data, state, spec)
+    return state
+
+
+def _dm_control_core(u: Any) -> dict[str, Any]:
+    import mujoco
+
+    physics = _dm_control_physics(u)
+    model, live = physics.model.ptr, physics.data.ptr
+    data = mujoco.MjData(model)
+    mujoco.mj_copyData(data, model, live)
+    task = u._env.task
+    return {
+        "state": _integration_state(model, live),
+        "data": data,
+        "env": _plain_attributes(u._env),
+        "task": _plain_attributes(task),
+        "random": task.random.get_state(),
+    }
+
+
+def _dm_control_restore(u: Any, core: dict[str, Any]) -> None:
+    import mujoco
+
+    physics = _dm_control_physics(u)
+    mujoco.mj_copyData(physics.data.ptr, physics.model.ptr, core["data"])
+    _set_plain_attributes(u._env, core["env"])
+    _set_plain_attributes(u._env.task, core["task"])
+    u._env.task.random.set_state(core["random"])
 
 
 def _rng_state(u: Any) -> dict[str, Any] | None:
@@ -283,12 +338,11 @@ def snapshot(env: gym.Env[Any, Any], last_action: Any = None) -> Snapshot:
     if family == "mujoco":
         import mujoco
 
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        state = np.empty(mujoco.mj_stateSize(u.model, spec), dtype=np.float64)
-        mujoco.mj_getState(u.model, u.data, state, spec)
         data = mujoco.MjData(u.model)
         mujoco.mj_copyData(data, u.model, u.data)
-        core: Any = {"state": state, "data": data}
+        core: Any = {"state": _integration_state(u.model, u.data), "data": data}
+    elif family == "dm_control":
+        core = _dm_control_core(u)
     elif family == "ale":
         sticky = float(u.ale.getFloat("repeat_action_probability")) > 0.0
         arm = None
@@ -307,7 +361,7 @@ def snapshot(env: gym.Env[Any, Any], last_action: Any = None) -> Snapshot:
         core=core,
         chain=tuple(type(w) for w in wrappers) + (type(u),),
         layers=tuple(_plain_attributes(w) for w in wrappers),
-        attributes=_plain_attributes(u) if family in ("mujoco", "ale", "twin") else {},
+        attributes=_plain_attributes(u) if family in ("mujoco", "ale", "dm_control", "twin") else {},
         rng_state=_rng_state(u),
     )
 
@@ -340,6 +394,8 @@ def restore(env: gym.Env[Any, Any], snap: Snapshot) -> None:
             for _ in range(_ARM_FRAMES):
                 u.ale.act(snap.core["arm"])
             u.ale.restoreState(snap.core["state"])
+    elif snap.family == "dm_control":
+        _dm_control_restore(u, snap.core)
     elif snap.family == "twin":
         u.restore(snap.core)
     else:

@@ -2,7 +2,7 @@
 
     rad train --algo rad-ppo --env Hopper-v5 --timesteps 200000 --seed 0 --out runs/hopper-radppo
 
-The recipe is ``agents/<family>.yaml`` (highway, mujoco, atari, classic: picked from the env id)
+The recipe is ``agents/<family>.yaml`` (highway, mujoco, atari, dmc, classic: picked from the env id)
 or ``--recipe PATH``; ``--set key=value`` overrides an entry of the algorithm's section
 (``--set kwargs.learning_rate=1e-4``). The run directory holds:
 
@@ -257,7 +257,7 @@ def load_recipe(env_id: str, algo: str, path: str | None = None, overrides: list
         have = sorted(k for k in data if k in ALGOS)
         raise InvalidArgumentError(
             f"the recipe {file.name} has no section for --algo {algo} (it has {have}): "
-            f"{'continuous actions rule out the Q-learning algorithms; ' if 'mujoco' in file.name else ''}pick one of those or pass --recipe",
+            f"{'continuous actions rule out the Q-learning algorithms; ' if file.stem in ('mujoco', 'dmc') else ''}pick one of those or pass --recipe",
             "algo",
         )
     section = copy.deepcopy(dict(data[algo] or {}))

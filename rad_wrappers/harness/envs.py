@@ -10,6 +10,11 @@ sees at test time exactly what it saw in training; only the training-time extras
   ``FrameStackObservation(4)``: ``(4, 84, 84)`` uint8 frames, channel-first, 4 emulator frames per
   step in all. Training adds life-loss terminals (SB3's ``EpisodicLifeEnv``: the game goes on
   after the reset) and the sign of the reward (DQN's clipping); evaluation keeps full games and the game's own score, as the paper reports;
+- dm-control (``dm_control/<domain>-<task>-v0``, registered by shimmy): ``FlattenObservation`` of the
+  suite's Dict of float64 arrays into the one float64 vector SB3's ``MlpPolicy``, the victims and the
+  attacks take (``gymnasium.spaces.flatten`` order: the keys sorted, as ``CCERReward`` flattens the raw
+  Dict env too, so an oracle scores the same rows either way); episodes end by dm-control's own time
+  limit (1000 steps for the suite), reported as truncations;
 - training: SB3's ``Monitor`` (under the reward clipping, so the returns logged are the task's).
 
 The training VecEnv therefore needs neither ``VecFrameStack`` nor ``VecTransposeImage``: SB3's
@@ -66,7 +71,7 @@ def make_env(
     """Member ``rank`` of ``env_id``'s env for ``purpose`` (see the module docstring for the stack).
 
     Args:
-        env_id: a Gymnasium id (highway-env, MuJoCo, ``ALE/...``, classic control, ``rad/...``).
+        env_id: a Gymnasium id (highway-env, MuJoCo, ``ALE/...``, ``dm_control/...``, classic control, ``rad/...``).
         seed: when given, the action and observation spaces are seeded with
             :func:`member_seed` ``(seed, rank)``; the episodes' seeds are the caller's (``reset(seed=...)``).
         rank: the member's index in a vector env.
@@ -85,6 +90,8 @@ def make_env(
         env = _atari(env_id, purpose, kwargs) if family == "atari" else gym.make(env_id, **kwargs)
     except gym.error.Error as err:
         raise InvalidArgumentError(f"cannot make {env_id!r}: {err}", "env_id") from None
+    if family == "dmc":
+        env = gym.wrappers.FlattenObservation(env)
     if purpose == "train":
         from stable_baselines3.common.monitor import Monitor
 

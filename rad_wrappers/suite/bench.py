@@ -36,7 +36,7 @@ class BenchArgs:
     """The arguments of ``rad bench`` (the CLI flags map onto these 1:1).
 
     Attributes:
-        suite: ``classic``, ``highway``, ``mujoco``, ``atari``, ``all`` or ``demo`` (:data:`~rad_wrappers.suite.catalog.SUITES`).
+        suite: ``classic``, ``highway``, ``mujoco``, ``atari``, ``dmc``, ``all`` or ``demo`` (:data:`~rad_wrappers.suite.catalog.SUITES`).
         envs: env ids instead of the suite's (the suite still names the output folder); ``None``: the suite's.
         methods: a subset of :data:`~rad_wrappers.suite.catalog.METHODS`; ``None``: all (each where its action space allows).
         attacks: a subset of :data:`~rad_wrappers.suite.catalog.ATTACKS`; ``None``: all.

@@ -69,6 +69,7 @@ FALLBACK_TIMESTEPS: dict[str, dict[str, int]] = {
     "highway": {"smoke": 600, "small": 5_000, "paper": 10_000, "demo": 5_000},
     "mujoco": {"smoke": 1_000, "small": 200_000, "paper": 1_000_000, "demo": 20_000},
     "atari": {"smoke": 1_000, "small": 100_000, "paper": 3_000_000, "demo": 20_000},
+    "dmc": {"smoke": 1_000, "small": 200_000, "paper": 1_000_000, "demo": 20_000},
 }
 
 

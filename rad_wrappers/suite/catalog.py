@@ -16,6 +16,7 @@ __all__ = [
     "ATTACKS",
     "PAPER_EPS",
     "MUJOCO_MAD_EPS",
+    "MAD_WC_FAMILIES",
     "ATTACK_TITLES",
     "attack_eps",
     "twin_of",
@@ -25,6 +26,9 @@ _CLASSIC = ("CartPole-v1",)
 _HIGHWAY = ("rad/highway-fast-v0", "rad/merge-v0", "rad/roundabout-v0", "rad/intersection-v0")
 _MUJOCO = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
 _ATARI = ("ALE/Pong-v5",)
+# dm-control's suite through shimmy: the common state-based benchmark tasks (DrQ, TD-MPC, SAC-AE
+# tables), walker, cheetah and hopper locomotion and a swing-up; every one has an exact analytic oracle.
+_DMC = ("dm_control/walker-walk-v0", "dm_control/cheetah-run-v0", "dm_control/hopper-hop-v0", "dm_control/cartpole-swingup-v0")
 
 #: ``--suite`` name → the env ids it trains on.
 SUITES: dict[str, tuple[str, ...]] = {
@@ -32,7 +36,8 @@ SUITES: dict[str, tuple[str, ...]] = {
     "highway": _HIGHWAY,
     "mujoco": _MUJOCO,
     "atari": _ATARI,
-    "all": _CLASSIC + _HIGHWAY + _MUJOCO + _ATARI,
+    "dmc": _DMC,
+    "all": _CLASSIC + _HIGHWAY + _MUJOCO + _ATARI + _DMC,
     # The main job (`make demo`): rad/RiskyPath-v0, the small road whose CCER-optimal policy is known
     # (attacked at its design radius, 0.75 cells), and the highway twin at the paper's 3/255.
     "demo": ("rad/RiskyPath-v0", "rad/highway-fast-v0"),
@@ -61,10 +66,15 @@ ATTACKS = ("none", "wc", "pgd", "timed", "critical")
 
 #: The paper's PGD radius per env family (appendix C / table 2): 3/255 highway, 5/255 MuJoCo and Atari.
 #: Classic control is not in the paper; it takes the highway radius, the classic recipe's CCER eps.
-PAPER_EPS: dict[str, float] = {"highway": 3 / 255, "mujoco": 5 / 255, "atari": 5 / 255, "classic": 3 / 255}
+#: dm-control is not in the paper either; its observations are unnormalised physical state like
+#: MuJoCo's, so it takes the MuJoCo radius.
+PAPER_EPS: dict[str, float] = {"highway": 3 / 255, "mujoco": 5 / 255, "atari": 5 / 255, "dmc": 5 / 255, "classic": 3 / 255}
 
 #: On MuJoCo the paper's "WC" column is MAD at this radius (no adversary is trained there).
 MUJOCO_MAD_EPS = 0.15
+#: The families whose "WC" column is MAD at :data:`MUJOCO_MAD_EPS` rather than a trained adversary:
+#: continuous control, as SA-PPO evaluates it (dm-control by analogy with MuJoCo).
+MAD_WC_FAMILIES = frozenset({"mujoco", "dmc"})
 
 #: Column titles of table.md.
 ATTACK_TITLES = {"none": "unperturbed", "wc": "WC", "pgd": "PGD", "timed": "timed", "critical": "critical"}

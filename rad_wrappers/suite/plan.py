@@ -13,7 +13,7 @@ from typing import Any
 
 from rad_wrappers.harness import env_family, make_env
 from rad_wrappers.suite.budgets import Budget, train_timesteps
-from rad_wrappers.suite.catalog import DISCRETE_ONLY, METHODS, MUJOCO_MAD_EPS, TRANSFER_SKIPS, TWIN_TRANSFER, attack_eps, twin_of
+from rad_wrappers.suite.catalog import DISCRETE_ONLY, MAD_WC_FAMILIES, METHODS, MUJOCO_MAD_EPS, TRANSFER_SKIPS, TWIN_TRANSFER, attack_eps, twin_of
 from rad_wrappers.suite.cells import Cell
 
 __all__ = ["EnvInfo", "Plan", "EVAL_SEED", "env_info", "methods_for", "build_plan"]
@@ -160,7 +160,7 @@ def _settings(info: EnvInfo, attack: str, budget: Budget) -> list[tuple[float | 
     if attack == "none":
         return [(None, {"attack": "none"})]
     if attack == "wc":
-        if info.family == "mujoco":
+        if info.family in MAD_WC_FAMILIES:
             return [(MUJOCO_MAD_EPS, {"attack": "mad", "eps": MUJOCO_MAD_EPS})]
         return [(None, {"attack": "policy"})]
     if attack == "pgd":
@@ -185,7 +185,7 @@ def build_plan(envs: list[EnvInfo], methods: tuple[str, ...], attacks: tuple[str
     adversaries: dict[tuple[str, str], Cell] = {}
     if "wc" in attacks:
         for info in envs:
-            if info.family == "mujoco":
+            if info.family in MAD_WC_FAMILIES:
                 continue
             for m in plan.methods[info.env]:
                 adversaries[info.env, m] = _adversary_cell(plan, info, m, victims[info.env, m], budget, seed)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from rad_wrappers._io import atomic_write, atomic_write_json, atomic_write_text
-from rad_wrappers.suite.catalog import ATTACK_TITLES, ATTACKS, METHODS, MUJOCO_MAD_EPS, VANILLA
+from rad_wrappers.suite.catalog import ATTACK_TITLES, ATTACKS, MAD_WC_FAMILIES, METHODS, MUJOCO_MAD_EPS, VANILLA
 
 __all__ = ["RETURN_COLUMNS", "returns_rows", "headline", "write_reports", "verdict", "table_markdown"]
 
@@ -92,7 +92,7 @@ def table_markdown(rows: list[dict[str, Any]], families: dict[str, str]) -> str:
     lines = ["# Bench results", "", "Mean ± std of the episode returns (all seeds and repeats pooled). Bold: the best score",
              "of each attacked column. `returns.csv` has every episode; `iqm.md` the IQMs with bootstrap CIs.", ""]  # fmt: skip
     for env, eval_env in _sections(rows):
-        mujoco = families.get(env) == "mujoco"
+        mujoco = families.get(env) in MAD_WC_FAMILIES
         cols = _columns(groups, env, eval_env)
         methods = [m for m in METHODS if any(g[:3] == (env, eval_env, m) for g in groups)]
         on = "" if eval_env == env else f", evaluated on {eval_env}"
