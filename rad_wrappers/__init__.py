@@ -7,6 +7,7 @@ Defense in Adversarial Reinforcement Learning* (AAMAS 2024).
 from rad_wrappers import adversary, attacks, envs, error, highway, oracles, schedules, snapshots, victims
 from rad_wrappers.attack_wrappers import CriticalPoint, ObservationAttack, TimedAttack, VectorObservationAttack
 from rad_wrappers.ccer import CCER_REGRET, ENV_REWARD, NEIGHBOUR_REWARD_MIN, OBSERVED_REWARD, CCERReward, VectorCCERReward
+from rad_wrappers.functional import regret
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
 from rad_wrappers.schedules import Always, Bernoulli, Every, Never
 
@@ -18,6 +19,7 @@ __all__ = [
     "OBSERVED_REWARD",
     "ENV_REWARD",
     "NeighbourhoodSampler",
+    "regret",
     "ObservationAttack",
     "VectorObservationAttack",
     "TimedAttack",

@@ -123,6 +123,17 @@ class RegretSignal:
         plain = self.sampler.pixel_columns is None
         self._fused = oracle.kernel if isinstance(oracle, KernelOracle) and fused and plain else None
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickles without the fused kernel (the oracle's extension object): it is the oracle's again on load."""
+        state = dict(self.__dict__)
+        state["_fused"] = state["_fused"] is not None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        fused = bool(state.pop("_fused"))
+        self.__dict__.update(state)
+        self._fused = self.oracle.kernel if fused else None  # type: ignore[attr-defined]
+
     def compute_one(self, observation: Any, action: Any, env_reward: float) -> tuple[float, float]:
         """``(ccer_regret, neighbour_reward_min)`` of one transition (a single env's step): :meth:`compute` on a batch of one."""
         batch = [observation] if isinstance(observation, (dict, tuple)) else np.asarray(observation)[None]
@@ -181,7 +192,8 @@ class RegretSignal:
         return {CCER_REGRET: regret, NEIGHBOUR_REWARD_MIN: nb_min, OBSERVED_REWARD: observed}
 
 
-def _check_output(output: str, beta: float) -> None:
+def check_output(output: str, beta: float) -> None:
+    """Checks a regret wrapper's ``output`` (``"regret"`` or ``"utility"``) and its caution weight ``beta``."""
     check_choice(output, "output", _OUTPUTS)
     check_real(beta, "beta", meaning="the caution weight")
 
@@ -222,21 +234,11 @@ def _resolve_oracle(oracle: Any, env: Any) -> Any:
     return oracle
 
 
-class _RegretOutput:
-    """What :class:`CCERReward` and :class:`VectorCCERReward` share: the signal, the output, the accessors."""
+class SignalAccessors:
+    """The accessors of anything that holds a :class:`RegretSignal` as ``signal``: the wrappers here,
+    :class:`~rad_wrappers.sb3.VecCCERReward` and :class:`~rad_wrappers.torchrl.CCERTransform`."""
 
     signal: RegretSignal
-    output: str
-    beta: float
-
-    def _init_regret(
-        self, env: Any, observation_space: gym.Space[Any], oracle: Any, eps: Any, k: int, norm: str, output: str,
-        beta: float, seed: int, mode: str, reward_source: str, update_oracle: bool,
-    ) -> None:  # fmt: skip
-        _check_output(output, beta)
-        self.output = output
-        self.beta = float(beta)
-        self.signal = RegretSignal(observation_space, _resolve_oracle(oracle, env), eps, k, norm, mode, seed, reward_source, update_oracle)
 
     @property
     def oracle(self) -> RewardOracle:
@@ -245,7 +247,7 @@ class _RegretOutput:
 
     @property
     def sampler(self) -> NeighbourhoodSampler:
-        """The neighbourhood sampler."""
+        """The neighbourhood sampler (row ``i`` of a batch: member ``i``'s stream)."""
         return self.signal.sampler
 
     @property
@@ -256,6 +258,23 @@ class _RegretOutput:
     @update_oracle.setter
     def update_oracle(self, value: bool) -> None:
         self.signal.update_oracle = bool(value)
+
+
+class _RegretOutput(SignalAccessors):
+    """What :class:`CCERReward` and :class:`VectorCCERReward` share: the signal, the output, the accessors."""
+
+    signal: RegretSignal
+    output: str
+    beta: float
+
+    def _init_regret(
+        self, env: Any, observation_space: gym.Space[Any], oracle: Any, eps: Any, k: int, norm: str, output: str,
+        beta: float, seed: int, mode: str, reward_source: str, update_oracle: bool,
+    ) -> None:  # fmt: skip
+        check_output(output, beta)
+        self.output = output
+        self.beta = float(beta)
+        self.signal = RegretSignal(observation_space, _resolve_oracle(oracle, env), eps, k, norm, mode, seed, reward_source, update_oracle)
 
 
 class CCERReward(_RegretOutput, gym.Wrapper[ObsType, ActType, ObsType, ActType], gym.utils.RecordConstructorArgs):

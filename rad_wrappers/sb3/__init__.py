@@ -7,6 +7,8 @@
 - :class:`QProxyOracle`: a learned worst-case Q proxy for the minimum reward; :class:`QProxyRegret`
   puts its regret in ``info`` and :class:`QProxyCallback` fits it on each rollout.
 - :class:`CCERCallback`, :class:`RobustEvalCallback`: regret logging, robust model selection.
+- :class:`VecCCERReward`: :class:`~rad_wrappers.CCERReward` for every member of an SB3 ``VecEnv`` in one
+  wrapper (one oracle call per step, each member's own neighbourhood stream).
 - :class:`CHT` (section 4.4): RAD-CHT, agent and adversary levels; :class:`LevelRegret`, :func:`level_weights`.
 """
 
@@ -16,6 +18,7 @@ from rad_wrappers.sb3.drn import RadDRN, RegretCnnPolicy, RegretMlpPolicy, Regre
 from rad_wrappers.sb3.ppo import RadPPO
 from rad_wrappers.sb3.qproxy import QProxyCallback, QProxyOracle, QProxyRegret
 from rad_wrappers.sb3.utility import PolicyChoice, RadDRNUtility
+from rad_wrappers.sb3.vec import VecCCERReward
 
 __all__ = [
     "RadDRN",
@@ -24,6 +27,7 @@ __all__ = [
     "QProxyRegret",
     "QProxyCallback",
     "CCERCallback",
+    "VecCCERReward",
     "RobustEvalCallback",
     "RadDRNUtility",
     "PolicyChoice",

@@ -42,7 +42,7 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MultiInputPolicy
 from torch.nn import functional as F
 
@@ -102,7 +102,15 @@ def _check_discrete_actions(env: Any) -> None:
 
 
 def regret_outputs(env: VecEnv) -> list[str | None]:
-    """Per member of a vec env, the ``output`` of its :class:`CCERReward` (``None`` if it has none)."""
+    """Per member of a vec env, the ``output`` of its :class:`CCERReward`, or of a
+    :class:`~rad_wrappers.sb3.VecCCERReward` over all members (``None`` if it has none)."""
+    from rad_wrappers.sb3.vec import VecCCERReward
+
+    layer: Any = env
+    while isinstance(layer, VecEnvWrapper):
+        if isinstance(layer, VecCCERReward):
+            return [layer.output] * env.num_envs
+        layer = layer.venv
     wrapped = env.env_is_wrapped(CCERReward)
     outputs = env.get_attr("output") if any(wrapped) else [None] * env.num_envs
     return [out if w else None for w, out in zip(wrapped, outputs)]
@@ -117,7 +125,8 @@ class RadDRN(DQN):
       (``policy_aliases`` map ``"MlpPolicy"``/``"CnnPolicy"``/``"MultiInputPolicy"`` to the
       argmin policies of this module);
     - the env's reward must be the per-step regret: a :class:`~rad_wrappers.CCERReward` with
-      ``output="regret"`` somewhere in each member's wrapper stack (else
+      ``output="regret"`` somewhere in each member's wrapper stack, or a
+      :class:`~rad_wrappers.sb3.VecCCERReward` with ``output="regret"`` over the vec env (else
       :class:`~rad_wrappers.error.InvalidArgumentError`; ``require_regret_env=False`` skips the
       check for a regret signal of your own);
     - defaults from appendix C: ``learning_rate=5e-4``, ``net_arch=[64]`` for vector observations
