@@ -19,7 +19,7 @@ from rad_wrappers.error import InvalidArgumentError
 from rad_wrappers.neighbourhood import resolve_seed
 from rad_wrappers.validation import MAX_INDEX, check_fraction, check_int
 
-__all__ = ["Schedule", "Every", "Always", "Never", "Bernoulli"]
+__all__ = ["Schedule", "Every", "Always", "Never", "Bernoulli", "ccer_weight"]
 
 
 def _as_index_array(values: np.ndarray | list[int] | int, arg: str) -> np.ndarray:
@@ -128,3 +128,21 @@ class Bernoulli(Schedule):
 
     def __repr__(self) -> str:
         return f"Bernoulli({self.p}, seed={self.seed})"
+
+
+def ccer_weight(elapsed: float, w_max: float = 0.8, ramp: float = 1.0) -> float:
+    """RAD-PPO's weight ``w`` of ``norm(A^CCER)`` after a fraction ``elapsed`` ∈ [0, 1] of training.
+
+    ``w = min(1, w_max · min(1, elapsed / ramp))`` (``min(1, w_max)`` when ``ramp = 0``): a linear rise
+    from 0 to ``w_max`` over the first ``ramp`` of training, capped at 1 as the authors' code caps its
+    ``q_weight``; with the defaults, the authors' ``linear`` schedule ``0.8 · t / T``. One definition for
+    :meth:`rad_wrappers.sb3.RadPPO.ccer_weight` and :class:`rad_wrappers.torchrl.RadPPOLoss`.
+
+    Example:
+        >>> from rad_wrappers.schedules import ccer_weight
+        >>> ccer_weight(0.25), ccer_weight(1.0), ccer_weight(0.1, ramp=0.0), ccer_weight(0.5, w_max=3.0)
+        (0.2, 0.8, 0.8, 1.0)
+    """
+    elapsed = min(1.0, max(0.0, float(elapsed)))
+    rise = 1.0 if ramp == 0 else min(1.0, elapsed / ramp)
+    return min(1.0, w_max * rise)

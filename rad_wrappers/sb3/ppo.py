@@ -59,6 +59,7 @@ from torch.nn import functional as F
 from rad_wrappers.ccer import CCER_REGRET, ENV_REWARD
 from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError
 from rad_wrappers.sb3._saved import check_saved_model
+from rad_wrappers.schedules import ccer_weight
 from rad_wrappers.validation import check_choice, check_int, check_real
 
 __all__ = ["RadPPO", "CCERCritic", "RegretRolloutBuffer", "RegretRolloutBufferSamples"]
@@ -537,9 +538,7 @@ class RadPPO(PPO):
         ``elapsed = 1 − progress_remaining``, so the first update of a call of ``n`` rollouts
         uses ``w_max / n`` and the last ``w_max``.
         """
-        elapsed = min(1.0, max(0.0, float(elapsed)))
-        rise = 1.0 if self.ccer_weight_ramp == 0 else min(1.0, elapsed / self.ccer_weight_ramp)
-        return min(1.0, self.ccer_weight_max * rise)
+        return ccer_weight(elapsed, self.ccer_weight_max, self.ccer_weight_ramp)
 
     # ---------------------------------------------------------------- rollouts
 
