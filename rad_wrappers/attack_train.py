@@ -199,7 +199,10 @@ def infer_victim_algo(path: str) -> str | None:
         if module == f"stable_baselines3.{algo}.policies":
             return algo
     if module == "stable_baselines3.common.policies":
-        return "ppo" if "clip_range" in data else "a2c"
+        # RadPPO keeps SB3's actor-critic policy; its saved data carries the CCER weight ramp.
+        if "clip_range" in data:
+            return "rad-ppo" if "ccer_weight_max" in data else "ppo"
+        return "a2c"
     return None
 
 

@@ -352,3 +352,14 @@ def test_save_load_resume_round_trip(tmp_path: os.PathLike[str], source: str) ->
         assert loaded.qproxy.n_updates == model.qproxy.n_updates
     loaded.learn(SMALL["n_steps"], reset_num_timesteps=False)
     assert loaded.num_timesteps == 2 * SMALL["n_steps"]
+
+
+def test_a_saved_rad_ppo_is_told_from_a_ppo_without_its_run_config(tmp_path: "os.PathLike[str]") -> None:
+    # A RAD-CHT level's agent.zip has no `rad train` config.json beside it: the zip alone must say RAD-PPO,
+    # or the bench's WC adversary against a rad-cht victim is refused ("--victim-algo rad-ppo does not match").
+    from rad_wrappers.attack_train import infer_victim_algo
+
+    RadPPO("MlpPolicy", _cartpole(), seed=0, **SMALL).save(os.path.join(tmp_path, "rad.zip"))
+    PPO("MlpPolicy", _cartpole(), seed=0, **SMALL).save(os.path.join(tmp_path, "ppo.zip"))
+    assert infer_victim_algo(os.path.join(tmp_path, "rad.zip")) == "rad-ppo"
+    assert infer_victim_algo(os.path.join(tmp_path, "ppo.zip")) == "ppo"
