@@ -277,16 +277,24 @@ def test_the_progress_bar_says_when_ppo_is_updating() -> None:
 
 def _interrupt(argv: list[str], out: pathlib.Path) -> tuple[int, str]:
     """Starts ``rad train argv``, sends SIGINT once the model is built (config.json written) and training runs."""
+    # A test run started as a background job (`cmd &` in a script) inherits SIGINT ignored, and Python then
+    # installs no KeyboardInterrupt handler in the child: give the child the default disposition.
     proc = subprocess.Popen([str(RAD), "train", *argv, "--out", str(out), "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})  # fmt: skip
-    deadline = time.monotonic() + 120
-    while not (out / "config.json").is_file():
-        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-        time.sleep(0.1)
-    time.sleep(1.5)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    return proc.returncode, err
+                            text=True, env={**os.environ, "OMP_NUM_THREADS": "1"},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "config.json").is_file():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.1)
+        time.sleep(1.5)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        return proc.returncode, err
+    finally:
+        if proc.poll() is None:  # never leave a 10 M-step training behind a failed test
+            proc.kill()
+            proc.communicate()
 
 
 def test_sigint_before_the_first_checkpoint_says_nothing_was_saved(tmp_path: pathlib.Path) -> None:
