@@ -22,8 +22,10 @@ import gymnasium as gym
 import numpy as np
 
 from rad_wrappers.ccer import CCERReward
+from rad_wrappers.bench.step import timed_rollout
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
 from rad_wrappers.oracles.base import RewardOracle
+from rad_wrappers.oracles.fidelity import collect_transitions
 from rad_wrappers.oracles.learned import LearnedRewardModel
 from rad_wrappers.oracles.mujoco import MujocoLocomotionReward
 from rad_wrappers.oracles.simulation import MujocoSimulationReward
@@ -32,16 +34,6 @@ EPS, K = 3 / 255, 10
 
 
 # --------------------------------------------------------------------------- cost
-
-
-def _roll(env: gym.Env[Any, Any], actions: list[Any]) -> float:
-    env.reset(seed=0)
-    t0 = time.perf_counter()
-    for a in actions:
-        _, _, term, trunc, _ = env.step(a)
-        if term or trunc:
-            env.reset()
-    return time.perf_counter() - t0
 
 
 def cost(env_id: str = "Hopper-v5", steps: int = 1000, rounds: int = 9, nthread: int = 2) -> dict[str, Any]:
@@ -56,7 +48,7 @@ def cost(env_id: str = "Hopper-v5", steps: int = 1000, rounds: int = 9, nthread:
     times: dict[str, list[float]] = {"bare": [], "analytic": [], "simulation": []}
     for _ in range(rounds):
         for name, env in (("bare", bare), ("analytic", analytic), ("simulation", simulated)):
-            times[name].append(_roll(env, actions))
+            times[name].append(timed_rollout(env, actions))
     us = {name: min(t) / steps * 1e6 for name, t in times.items()}
     return {
         "env": env_id,
@@ -77,19 +69,11 @@ def cost(env_id: str = "Hopper-v5", steps: int = 1000, rounds: int = 9, nthread:
 def _rollout(env: gym.Env[Any, Any], steps: int, seed: int, policy: Callable[[Any], Any] | None) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     space: Any = env.action_space
-    low, high = space.low, space.high
-    obs, _ = env.reset(seed=seed)
-    seen, taken, paid = [], [], []
-    for _ in range(steps):
-        action = rng.uniform(low, high).astype(space.dtype) if policy is None else policy(obs)
-        next_obs, reward, terminated, truncated, _ = env.step(action)
-        seen.append(np.array(obs))
-        taken.append(np.array(action))
-        paid.append(float(reward))
-        obs = next_obs
-        if terminated or truncated:
-            obs, _ = env.reset()
-    return {"obs": np.stack(seen), "act": np.stack(taken), "reward": np.asarray(paid)}
+
+    def uniform(obs: Any) -> Any:
+        return rng.uniform(space.low, space.high).astype(space.dtype)
+
+    return collect_transitions(env, steps, seed, uniform if policy is None else policy)
 
 
 def _fit_learned(env: gym.Env[Any, Any], data: dict[str, np.ndarray], seed: int) -> LearnedRewardModel:

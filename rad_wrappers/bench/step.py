@@ -19,7 +19,8 @@ from rad_wrappers.oracles.selection import for_env
 ENVS = [("Hopper-v5", 1.0), ("highway-fast-v0", 0.05)]
 
 
-def _roll(env: gym.Env[Any, Any], actions: list[Any]) -> float:
+def timed_rollout(env: gym.Env[Any, Any], actions: list[Any]) -> float:
+    """Seconds to step ``env`` through ``actions`` from ``reset(seed=0)``, resetting at episode ends."""
     env.reset(seed=0)
     t0 = time.perf_counter()
     for a in actions:
@@ -43,8 +44,8 @@ def run(steps: int = 2000, rounds: int = 15) -> list[dict[str, Any]]:
         actions = [bare.action_space.sample() for _ in range(n)]
         t_bare, t_ccer = [], []
         for _ in range(rounds):
-            t_bare.append(_roll(bare, actions))
-            t_ccer.append(_roll(wrapped, actions))
+            t_bare.append(timed_rollout(bare, actions))
+            t_ccer.append(timed_rollout(wrapped, actions))
         b, c = min(t_bare) / n, min(t_ccer) / n
         rows.append({"env": env_id, "steps": n, "rounds": rounds, "bare_us": b * 1e6, "ccer_us": c * 1e6, "added": c / b - 1})
         bare.close()

@@ -33,6 +33,27 @@ class Fidelity:
         return asdict(self)
 
 
+def collect_transitions(env: gym.Env, steps: int, seed: int, act: Callable[[Any], Any]) -> dict[str, np.ndarray]:
+    """``steps`` transitions of ``env`` from ``reset(seed=seed)``, acting ``act(obs)``, resetting at episode ends.
+
+    Returns ``obs``, ``act`` (stacked, the observations acted on), ``reward`` (float64) and
+    ``episodes`` (a one-element array: the episodes begun).
+    """
+    obs, _ = env.reset(seed=seed)
+    seen, taken, paid, episodes = [], [], [], 1
+    for _ in range(steps):
+        action = act(obs)
+        next_obs, reward, terminated, truncated, _ = env.step(action)
+        seen.append(np.array(obs))
+        taken.append(np.array(action))
+        paid.append(float(reward))
+        obs = next_obs
+        if terminated or truncated:
+            obs, _ = env.reset()
+            episodes += 1
+    return {"obs": np.stack(seen), "act": np.stack(taken), "reward": np.asarray(paid), "episodes": np.asarray([episodes])}
+
+
 def measure_fidelity(
     env: gym.Env,
     oracle: RewardOracle,
@@ -50,20 +71,10 @@ def measure_fidelity(
         policy: maps an observation to an action; random actions by default.
     """
     random_action = RandomActions(env, seed)
-    obs, _ = env.reset(seed=seed)
-    env_r, seen, taken, episodes = [], [], [], 1
-    for _ in range(steps):
-        action = random_action() if policy is None else policy(obs)
-        next_obs, reward, terminated, truncated, _ = env.step(action)
-        seen.append(np.array(obs))
-        taken.append(np.array(action))
-        env_r.append(float(reward))
-        obs = next_obs
-        if terminated or truncated:
-            obs, _ = env.reset()
-            episodes += 1
+    data = collect_transitions(env, steps, seed, (lambda obs: random_action()) if policy is None else policy)
     # One batched oracle call for the whole rollout (the oracle is stateless here).
-    a, b = np.asarray(env_r), np.asarray(oracle(np.stack(seen), np.stack(taken)), dtype=np.float64)
+    a, b = data["reward"], np.asarray(oracle(data["obs"], data["act"]), dtype=np.float64)
+    episodes = int(data["episodes"][0])
     corr = float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else float("nan")
     err = np.abs(a - b)
     spec = env.spec.id if env.spec is not None else type(env.unwrapped).__name__
