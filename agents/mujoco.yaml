@@ -1,10 +1,14 @@
 # MuJoCo locomotion (Hopper-v5, Walker2d-v5, HalfCheetah-v5, Ant-v5): continuous actions, so the
-# Q-learning algorithms (dqn, rad-drn, rad-drn-util) do not apply. PPO and RAD-PPO use the RL Zoo's
-# tuned PPO hyperparameters (DLR-RM/rl-baselines3-zoo hyperparams/ppo.yml, Hopper-v3 / Walker2d-v3 /
-# HalfCheetah-v3: VecNormalize, one env, 512-step rollouts, a ReLU [256, 256] actor and critic,
-# log_std_init -2, 1 M steps), which reach the usual returns (Hopper ~3 000); `envs:` holds the
-# per-env differences. RAD-PPO takes the same settings: the CCER advantage is the only change.
-# `timesteps` is the training budget of each `rad bench --budget`.
+# Q-learning algorithms (dqn, rad-drn, rad-drn-util) do not apply. RAD-PPO takes PPO's settings: the
+# CCER advantage is the only change. `timesteps` is the training budget of each `rad bench --budget`.
+# - The default (Hopper, Ant) is SB3's PPO defaults under VecNormalize, the settings of CleanRL's
+#   ppo_continuous_action.py (2048-step rollouts, 64-sample minibatches, 10 epochs, lr 3e-4, gamma 0.99,
+#   GAE 0.95, clip 0.2, a tanh [64, 64] actor and critic). The RL Zoo's tuned Hopper-v3 settings (512-step
+#   rollouts, ReLU [256, 256], log_std_init -2) left all four Hopper-v5 runs here, PPO and RAD-PPO on
+#   seeds 0 and 1, in the "stand still" optimum (~1 000 return over 1 000 steps; docs/results.md).
+# - Walker2d-v5 and HalfCheetah-v5 keep the RL Zoo's tuned settings (DLR-RM/rl-baselines3-zoo
+#   hyperparams/ppo.yml, Walker2d-v3 / HalfCheetah-v3), written out in full in `envs:`; HalfCheetah's
+#   reached 6 250 (PPO) and 6 786 (RAD-PPO) here.
 ccer: {eps: 3/255, k: 10, norm: linf}
 # Training scores the neighbours with the analytic oracle (Rust, fused with the sampling; +38 % on a Hopper
 # step), not for_env's default simulation oracle (exact up to the clipped velocities, but ~9x a Hopper step
@@ -15,25 +19,17 @@ ppo: &ppo
   policy: MlpPolicy
   normalize: true
   timesteps: {smoke: 2048, small: 1000000, paper: 1000000}
-  kwargs: &hopper
-    batch_size: 32
-    n_steps: 512
-    gamma: 0.999
-    learning_rate: 9.80828e-05
-    ent_coef: 0.00229519
-    clip_range: 0.2
-    n_epochs: 5
-    gae_lambda: 0.99
-    max_grad_norm: 0.7
-    vf_coef: 0.835671
-    policy_kwargs: {log_std_init: -2, ortho_init: false, activation_fn: relu, net_arch: {pi: [256, 256], vf: [256, 256]}}
+  kwargs: {}
   envs:
     Walker2d-v5:
       kwargs: {batch_size: 32, n_steps: 512, gamma: 0.99, learning_rate: 5.05041e-05, ent_coef: 0.000585045,
-               clip_range: 0.1, n_epochs: 20, gae_lambda: 0.95, max_grad_norm: 1.0, vf_coef: 0.871923}
+               clip_range: 0.1, n_epochs: 20, gae_lambda: 0.95, max_grad_norm: 1.0, vf_coef: 0.871923,
+               policy_kwargs: &zoo_net {log_std_init: -2, ortho_init: false, activation_fn: relu,
+                                        net_arch: {pi: [256, 256], vf: [256, 256]}}}
     HalfCheetah-v5:
       kwargs: {batch_size: 64, n_steps: 512, gamma: 0.98, learning_rate: 2.0633e-05, ent_coef: 0.000401762,
-               clip_range: 0.1, n_epochs: 20, gae_lambda: 0.92, max_grad_norm: 0.8, vf_coef: 0.58096}
+               clip_range: 0.1, n_epochs: 20, gae_lambda: 0.92, max_grad_norm: 0.8, vf_coef: 0.58096,
+               policy_kwargs: *zoo_net}
 rad-ppo: *ppo
 # Learned adversaries (`rad attack-train`, docs/adversary.md). Continuous (SA-PPO's optimal attack)
 # and director (PA-AD): PPO with ATLA's settings (huanzhang12/ATLA_robust_RL,
