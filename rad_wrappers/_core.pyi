@@ -30,6 +30,7 @@ __all__ = [
     "NumpyGenerator",
     "HighwaySim",
     "HighwaySnapshot",
+    "HighwayScene",
     "HighwayVecSim",
     "__version__",
     "_raise_for_test",
@@ -468,6 +469,38 @@ class HighwaySnapshot:
         """The env id of the snapshotted sim."""
 
 @final
+class HighwayScene:
+    """The scenes the observations of one snapshot describe (``rad_highway::scene``): row ``i`` of an
+    observation moves the entity row ``i`` of the snapshot's own observation shows by the decoded
+    difference (see :class:`rad_wrappers.oracles.HighwaySimulationReward`).
+
+    Raises ``InvalidArgumentError`` (``arg="env"``) for a snapshot of a sim not reset, or with the
+    observation order ``"shuffled"``."""
+
+    def __new__(cls, snapshot: HighwaySnapshot, reference: npt.NDArray[np.float32] | None = None) -> Self:
+        """``reference``: the observation the snapshot's env returned last, flat float32 (default: the
+        one its sim last returned, carried by the snapshot, else the one it shows now). Its rows are
+        matched to the scene's vehicles and obstacles bit for bit (intersection-v0 clears and spawns
+        vehicles after the observation it returns); a row matching none shows nothing."""
+    @property
+    def env_id(self) -> str:
+        """The env id of the snapshot."""
+    @property
+    def n_actions(self) -> int:
+        """The number of discrete meta-actions."""
+    @property
+    def observation(self) -> npt.NDArray[np.float32]:
+        """The observation the snapshot's env shows, ``(vehicles_count, len(features))``."""
+    def step_batch(
+        self, observations: npt.NDArray[np.float32], actions: npt.NDArray[np.int64], threads: int = 1
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
+        """``(rewards [M], terminated [M])`` of one policy step of the scene each row of
+        ``observations`` (``[M, vehicles_count * len(features)]``, C-contiguous float32) describes,
+        with ``actions [M]`` (int64); the rows split over ``threads`` OS threads (1–256), the GIL
+        released. ``InvalidArgumentError`` names a bad argument (shape, an action out of range, a
+        non-finite value where the snapshot's observation is finite)."""
+
+@final
 class HighwaySim:
     """One highway-env env simulated in Rust, step for step as highway-env 1.12.
 
@@ -556,5 +589,7 @@ class HighwayVecSim:
         ``{"speed": f64[N], "crashed": bool[N], "action": i64[N], "rewards": {name: f64[N]}}``."""
     def get_state(self, i: int) -> dict[str, Any]:
         """The state dict of member ``i``."""
+    def snapshot(self, i: int) -> HighwaySnapshot:
+        """An opaque copy of member ``i``."""
     def set_state(self, i: int, state: Mapping[str, Any]) -> None:
         """Loads a state dict into member ``i`` (its episode goes on from there)."""

@@ -4,7 +4,7 @@
 //!
 //! Layout: [`geom`] (numpy float semantics), [`lane`], [`network`], [`vehicle`], [`road`]
 //! (act/step, IDM/MOBIL, collisions), [`observation`] (Kinematics), [`env`] (the `AbstractEnv`
-//! loop), [`scenario`] (one module per env class), [`state`] (export/import), [`rng`].
+//! loop), [`scenario`] (one module per env class), [`scene`] (the scene an observation describes), [`state`] (export/import), [`rng`].
 
 pub mod env;
 pub mod error;
@@ -15,6 +15,7 @@ pub mod observation;
 pub mod rng;
 pub mod road;
 pub mod scenario;
+pub mod scene;
 pub mod spawn;
 pub mod state;
 pub mod value;

@@ -271,24 +271,15 @@ fn object_feature(pos: V2, heading: f64, f: Feature) -> f64 {
     }
 }
 
-/// `KinematicObservation.observe()` of `road.vehicles[observer]` into `out`
-/// (`vehicles_count * len(features)` floats, row-major). `range` is the resolved
-/// `features_range` (filled with the defaults on first use, as highway-env does).
-pub fn observe(
-    cfg: &ObsConfig,
-    range: &mut Option<Vec<(String, [f64; 2])>>,
-    road: &Road,
-    observer: usize,
-    rng: &mut Generator,
-    out: &mut [f32],
-) {
+/// The road entities `KinematicObservation.observe()` of `road.vehicles[observer]` shows in rows
+/// 1.. (before any shuffle): `close_objects_to(ego, PERCEPTION_DISTANCE, count=vehicles_count - 1,
+/// see_behind, sort, vehicles_only)`, as `(|lane distance|, index, is_vehicle)` (an index into
+/// `road.vehicles` or `road.objects`), handed to `visit`.
+pub fn with_observed<R>(cfg: &ObsConfig, road: &Road, observer: usize, visit: impl FnOnce(&[(f64, u32, bool)]) -> R) -> R {
     let net = &*road.network;
     let ego = &road.vehicles[observer];
-    let nf = cfg.features.len();
-    let rows = cfg.vehicles_count;
     let lane = net.lane(ego.lane_index);
     let ego_s = lane.local_coordinates(ego.position).0;
-    // close_objects_to(ego, PERCEPTION_DISTANCE, count=vehicles_count - 1, see_behind, sort, vehicles_only)
     let mut close: [(f64, u32, bool); 64] = [(0.0, 0, false); 64];
     let mut heap: Vec<(f64, u32, bool)> = Vec::new();
     let total = road.vehicles.len() + if cfg.include_obstacles { road.objects.len() } else { 0 };
@@ -328,34 +319,61 @@ pub fn observe(
         // sorted(key=abs(lane distance)): stable
         list.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap_or(std::cmp::Ordering::Equal));
     }
-    let count = list.len().min(rows - 1);
+    let count = list.len().min(cfg.vehicles_count.saturating_sub(1));
+    visit(&list[..count])
+}
+
+/// The unnormalised row of `road.vehicles[j]` (`is_vehicle`) or `road.objects[j]` as seen from
+/// `ego` (whose velocity is `ego_vel`): `to_dict(origin=ego)` (absolute with `absolute: true`).
+pub fn entity_row(cfg: &ObsConfig, road: &Road, ego: &Vehicle, ego_vel: V2, j: usize, is_vehicle: bool, row: &mut [f64]) {
+    let net = &*road.network;
+    for (c, &f) in cfg.features.iter().enumerate() {
+        let mut x = if is_vehicle {
+            vehicle_feature(net, &road.vehicles[j], f, cfg.observe_intentions)
+        } else {
+            let o = &road.objects[j];
+            object_feature(o.position, o.heading, f)
+        };
+        if !cfg.absolute {
+            x = match f {
+                Feature::X => x - ego.position[0],
+                Feature::Y => x - ego.position[1],
+                Feature::Vx => x - ego_vel[0],
+                Feature::Vy => x - ego_vel[1],
+                _ => x,
+            };
+        }
+        row[c] = x;
+    }
+}
+
+/// `KinematicObservation.observe()` of `road.vehicles[observer]` into `out`
+/// (`vehicles_count * len(features)` floats, row-major). `range` is the resolved
+/// `features_range` (filled with the defaults on first use, as highway-env does).
+pub fn observe(
+    cfg: &ObsConfig,
+    range: &mut Option<Vec<(String, [f64; 2])>>,
+    road: &Road,
+    observer: usize,
+    rng: &mut Generator,
+    out: &mut [f32],
+) {
+    let net = &*road.network;
+    let ego = &road.vehicles[observer];
+    let nf = cfg.features.len();
+    let rows = cfg.vehicles_count;
     // values, float64
     let mut vals: Vec<f64> = vec![0.0; rows * nf];
     let ego_vel = ego.velocity();
     for (c, &f) in cfg.features.iter().enumerate() {
         vals[c] = vehicle_feature(net, ego, f, true);
     }
-    for (r, &(_, j, is_vehicle)) in list[..count].iter().enumerate() {
-        let row = &mut vals[(r + 1) * nf..(r + 2) * nf];
-        for (c, &f) in cfg.features.iter().enumerate() {
-            let mut x = if is_vehicle {
-                vehicle_feature(net, &road.vehicles[j as usize], f, cfg.observe_intentions)
-            } else {
-                let o = &road.objects[j as usize];
-                object_feature(o.position, o.heading, f)
-            };
-            if !cfg.absolute {
-                x = match f {
-                    Feature::X => x - ego.position[0],
-                    Feature::Y => x - ego.position[1],
-                    Feature::Vx => x - ego_vel[0],
-                    Feature::Vy => x - ego_vel[1],
-                    _ => x,
-                };
-            }
-            row[c] = x;
+    let count = with_observed(cfg, road, observer, |list| {
+        for (r, &(_, j, is_vehicle)) in list.iter().enumerate() {
+            entity_row(cfg, road, ego, ego_vel, j as usize, is_vehicle, &mut vals[(r + 1) * nf..(r + 2) * nf]);
         }
-    }
+        list.len()
+    });
     let filled = count + 1;
     if cfg.normalize {
         if range.is_none() {

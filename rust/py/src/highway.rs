@@ -1,13 +1,14 @@
 //! Bindings of `rad_highway`: `HighwaySim` (one twin env), `HighwaySnapshot` (an opaque clone of
-//! one) and `HighwayVecSim` (N members stepped in one call, the GIL released, over `threads` OS
+//! one), `HighwayScene` (the scenes a snapshot's observations describe, `rad_highway::scene`) and `HighwayVecSim` (N members stepped in one call, the GIL released, over `threads` OS
 //! threads, with gymnasium's NEXT_STEP autoreset). Configs and states cross as plain Python
 //! dicts; `rad_highway::HighwayError` becomes `rad_wrappers.error.UnsupportedConfigError` or
 //! `InvalidArgumentError`, and a panic becomes `InternalError`.
 
-use numpy::{PyArray1, PyArrayMethods};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use rad_highway::env::{Env, Info, StepOut};
+use rad_highway::scene::Scene;
 use rad_highway::{Dict, HighwayError, Value};
 use crate::args::PyIndex;
 use std::sync::{Mutex, MutexGuard};
@@ -188,6 +189,8 @@ fn obs_array<'py>(py: Python<'py>, buf: &[f32], shape: (usize, usize)) -> PyResu
 struct Sim {
     env: Env,
     obs: Vec<f32>,
+    /// Whether `obs` is the observation the env last returned (not after `set_state`).
+    fresh: bool,
 }
 
 impl Sim {
@@ -195,7 +198,7 @@ impl Sim {
         let mut env = Env::new(env_id, config)?;
         let mut obs = vec![0.0f32; env.obs_len()];
         env.reset(None, &mut obs);
-        Ok(Self { env, obs })
+        Ok(Self { env, obs, fresh: true })
     }
 }
 
@@ -209,6 +212,8 @@ pub struct HighwaySim {
 #[pyclass(module = "rad_wrappers._core", name = "HighwaySnapshot", frozen)]
 pub struct HighwaySnapshot {
     env: Env,
+    /// The observation the sim last returned, where known.
+    obs: Option<Vec<f32>>,
 }
 
 #[pymethods]
@@ -217,6 +222,134 @@ impl HighwaySnapshot {
     #[getter]
     fn env_id(&self) -> PyResult<String> {
         crate::error::guard_py(|| Ok(self.env.env_id().to_string()))
+    }
+}
+
+/// The scenes the observations of one snapshot describe; see `_core.pyi`.
+#[pyclass(module = "rad_wrappers._core", name = "HighwayScene", frozen)]
+pub struct HighwayScene {
+    scene: Scene,
+    shape: (usize, usize),
+}
+
+/// The most OS threads `HighwayScene.step_batch` takes.
+const MAX_SCENE_THREADS: usize = 256;
+
+#[pymethods]
+impl HighwayScene {
+    /// See `_core.pyi`.
+    #[new]
+    #[pyo3(signature = (snapshot, reference=None))]
+    fn new(snapshot: &HighwaySnapshot, reference: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        crate::error::guard_py(|| {
+            let given: Option<Vec<f32>> = match reference {
+                Some(r) if !r.is_none() => Some(guarded(|| {
+                    let a: PyReadonlyArray1<'_, f32> = r.extract().map_err(|_| {
+                        HighwayError::invalid("reference", "reference must be a flat float32 array of one observation")
+                    })?;
+                    Ok(a.as_array().iter().copied().collect())
+                })?),
+                _ => None,
+            };
+            guarded(|| {
+                let scene = Scene::new(&snapshot.env, given.as_deref().or(snapshot.obs.as_deref()))?;
+                let shape = scene.env().obs_shape();
+                Ok(Self { scene, shape })
+            })
+        })
+    }
+
+    #[getter]
+    fn env_id(&self) -> PyResult<String> {
+        crate::error::guard_py(|| Ok(self.scene.env().env_id().to_string()))
+    }
+
+    #[getter]
+    fn n_actions(&self) -> PyResult<usize> {
+        crate::error::guard_py(|| Ok(self.scene.env().n_actions()))
+    }
+
+    /// The observation the snapshot's env shows.
+    #[getter]
+    fn observation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        crate::error::guard_py(|| obs_array(py, self.scene.current(), self.shape))
+    }
+
+    /// `(rewards [M] float64, terminated [M] bool)` of one policy step of each row's scene.
+    #[pyo3(signature = (observations, actions, threads=PyIndex::of(1)), text_signature = "(self, observations, actions, threads=1)")]
+    #[allow(clippy::type_complexity)]
+    fn step_batch<'py>(
+        &self,
+        py: Python<'py>,
+        observations: &Bound<'py, PyAny>,
+        actions: &Bound<'py, PyAny>,
+        threads: PyIndex,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        crate::error::guard_py(|| {
+            let len = self.shape.0 * self.shape.1;
+            let (obs, acts, threads) = guarded(|| {
+                let obs: PyReadonlyArray2<'py, f32> = observations.extract().map_err(|_| {
+                    HighwayError::invalid("observations", format!("observations must be a float32 array of shape (M, {len})"))
+                })?;
+                let acts: PyReadonlyArray1<'py, i64> = actions
+                    .extract()
+                    .map_err(|_| HighwayError::invalid("actions", "actions must be an int64 array of shape (M,)"))?;
+                let threads = index_arg(&threads, "threads")?;
+                if threads == 0 || threads > MAX_SCENE_THREADS {
+                    return Err(HighwayError::invalid("threads", format!("threads must be in [1, {MAX_SCENE_THREADS}], got {threads}")));
+                }
+                let dims = obs.as_array().dim();
+                if dims.1 != len {
+                    return Err(HighwayError::invalid(
+                        "observations",
+                        format!("observations must have {len} columns ({} rows x {} features), got {}", self.shape.0, self.shape.1, dims.1),
+                    ));
+                }
+                if acts.as_array().len() != dims.0 {
+                    return Err(HighwayError::invalid(
+                        "actions",
+                        format!("actions has {} entries for {} observations: pass one per observation", acts.as_array().len(), dims.0),
+                    ));
+                }
+                let flat: Vec<f32> = obs.as_array().iter().copied().collect();
+                let acts: Vec<i64> = acts.as_array().iter().copied().collect();
+                Ok((flat, acts, threads))
+            })?;
+            let scene = &self.scene;
+            let results = py.detach(|| {
+                guarded(|| {
+                    let m = acts.len();
+                    let run = |lo: usize, hi: usize| -> HResult<Vec<(f64, bool)>> {
+                        (lo..hi).map(|i| scene.step(&obs[i * len..(i + 1) * len], acts[i])).collect()
+                    };
+                    let threads = threads.min(m.max(1));
+                    if threads <= 1 {
+                        return run(0, m);
+                    }
+                    let chunk = m.div_ceil(threads);
+                    let parts: Vec<HResult<Vec<(f64, bool)>>> = std::thread::scope(|sc| {
+                        let handles: Vec<_> =
+                            (0..threads).map(|t| (t * chunk, ((t + 1) * chunk).min(m))).map(|(lo, hi)| sc.spawn(move || run(lo, hi))).collect();
+                        handles
+                            .into_iter()
+                            .map(|h| h.join().unwrap_or_else(|_| Err(HighwayError::internal("a scene thread panicked"))))
+                            .collect()
+                    });
+                    let mut out = Vec::with_capacity(m);
+                    for p in parts {
+                        out.extend(p?);
+                    }
+                    Ok(out)
+                })
+            })?;
+            let rewards = PyArray1::from_vec(py, results.iter().map(|r| r.0).collect::<Vec<f64>>()).into_any();
+            let term = PyArray1::from_vec(py, results.iter().map(|r| r.1).collect::<Vec<bool>>()).into_any();
+            Ok((rewards, term))
+        })
+    }
+
+    fn __repr__(&self) -> PyResult<String> {
+        crate::error::guard_py(|| Ok(format!("HighwayScene({:?})", self.scene.env().env_id())))
     }
 }
 
@@ -290,6 +423,7 @@ impl HighwaySim {
                 let mut g = lock(&self.inner)?;
                 let s = &mut *g;
                 let info = s.env.reset(words.as_deref(), &mut s.obs);
+                s.fresh = true;
                 Ok((s.obs.clone(), info, s.env.obs_shape()))
             })?;
             Ok((obs_array(py, &obs, shape)?, info_dict(py, &info)?))
@@ -309,6 +443,7 @@ impl HighwaySim {
                 let mut g = guarded(|| lock(&self.inner))?;
                 let s = &mut *g;
                 let out: StepOut = guarded(|| s.env.step(a, &mut s.obs))?;
+                s.fresh = true;
                 (out, obs_array(py, &s.obs, s.env.obs_shape())?)
             };
             Ok((obs_a, out.reward, out.terminated, out.truncated, info_dict(py, &out.info)?))
@@ -322,6 +457,7 @@ impl HighwaySim {
             let s = &mut *g;
             guarded(|| {
                 s.env.observe(&mut s.obs);
+                s.fresh = true;
                 Ok(())
             })?;
             obs_array(py, &s.obs, s.env.obs_shape())
@@ -345,6 +481,7 @@ impl HighwaySim {
                 rad_highway::state::import(&mut g.env, &d)?;
                 let len = g.env.obs_len();
                 g.obs.resize(len, 0.0);
+                g.fresh = false;
                 Ok(())
             })
         })
@@ -352,7 +489,10 @@ impl HighwaySim {
 
     /// An opaque clone of the whole sim.
     fn snapshot(&self) -> PyResult<HighwaySnapshot> {
-        guarded(|| Ok(HighwaySnapshot { env: lock(&self.inner)?.env.clone() }))
+        guarded(|| {
+            let g = lock(&self.inner)?;
+            Ok(HighwaySnapshot { env: g.env.clone(), obs: g.fresh.then(|| g.obs.clone()) })
+        })
     }
 
     /// Restores a snapshot taken from a sim of the same env id.
@@ -368,7 +508,16 @@ impl HighwaySim {
                 }
                 g.env = snapshot.env.clone();
                 let len = g.env.obs_len();
-                g.obs.resize(len, 0.0);
+                match &snapshot.obs {
+                    Some(o) => {
+                        g.obs.clone_from(o);
+                        g.fresh = true;
+                    }
+                    None => {
+                        g.obs.resize(len, 0.0);
+                        g.fresh = false;
+                    }
+                }
                 Ok(())
             })
         })
@@ -391,6 +540,8 @@ struct Vec_ {
     envs: Vec<Env>,
     done: Vec<bool>,
     obs: Vec<f32>,
+    /// Per member, whether its slice of `obs` is the observation it last returned.
+    fresh: Vec<bool>,
     threads: usize,
 }
 
@@ -520,7 +671,7 @@ impl HighwayVecSim {
                 let n_actions = first.env.n_actions();
                 let len = first.env.obs_len();
                 let envs = vec![first.env; num_envs];
-                let inner = Vec_ { envs, done: vec![false; num_envs], obs: vec![0.0; num_envs * len], threads };
+                let inner = Vec_ { envs, done: vec![false; num_envs], obs: vec![0.0; num_envs * len], fresh: vec![false; num_envs], threads };
                 Ok(Self { inner: Mutex::new(inner), env_id: env_id.to_string(), shape, n_actions, num_envs, threads })
             })
         })
@@ -574,6 +725,7 @@ impl HighwayVecSim {
                         Ok(Slot { reward: 0.0, terminated: false, truncated: false, info })
                     };
                     let slots = run_members(&mut s.envs, &mut s.done, &mut s.obs, len, s.threads, &work)?;
+                    s.fresh.iter_mut().for_each(|f| *f = true);
                     Ok((slots, s.obs.clone()))
                 })
             })?;
@@ -623,6 +775,7 @@ impl HighwayVecSim {
                         Ok(Slot { reward: out.reward, terminated: out.terminated, truncated: out.truncated, info: out.info })
                     };
                     let slots = run_members(&mut s.envs, &mut s.done, &mut s.obs, len, s.threads, &work)?;
+                    s.fresh.iter_mut().for_each(|f| *f = true);
                     Ok((slots, s.obs.clone()))
                 })
             })?;
@@ -646,6 +799,17 @@ impl HighwayVecSim {
         })
     }
 
+    /// An opaque copy of member `i`.
+    fn snapshot(&self, i: PyIndex) -> PyResult<HighwaySnapshot> {
+        guarded(|| {
+            let i = index_arg(&i, "i")?;
+            let g = lock(&self.inner)?;
+            let e = g.envs.get(i).ok_or_else(|| HighwayError::invalid("i", format!("member index {i} out of range")))?;
+            let len = self.shape.0 * self.shape.1;
+            Ok(HighwaySnapshot { env: e.clone(), obs: g.fresh[i].then(|| g.obs[i * len..(i + 1) * len].to_vec()) })
+        })
+    }
+
     /// Loads a state dict into member `i` (its episode continues from there).
     fn set_state(&self, i: PyIndex, state: &Bound<'_, PyAny>) -> PyResult<()> {
         crate::error::guard_py(|| {
@@ -663,6 +827,7 @@ impl HighwayVecSim {
                 }
                 g.envs[i] = e;
                 g.done[i] = false;
+                g.fresh[i] = false;
                 Ok(())
             })
         })
@@ -673,6 +838,7 @@ impl HighwayVecSim {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<HighwaySim>()?;
     m.add_class::<HighwaySnapshot>()?;
+    m.add_class::<HighwayScene>()?;
     m.add_class::<HighwayVecSim>()?;
     Ok(())
 }
