@@ -224,6 +224,24 @@ def _check_action(space: gym.Space[Any], action: Any) -> None:
         )
 
 
+def bind_scene_oracle(oracle: RewardOracle, env: Any) -> None:
+    """Binds a ``scene_dependent`` oracle to ``env``, the env a regret wrapper wraps (its scenes are that env's, all members)."""
+    if getattr(oracle, "scene_dependent", False):
+        oracle.bind(env)  # type: ignore[attr-defined]
+
+
+def scene_before_step(oracle: RewardOracle, env: Any, observations: Any) -> bool:
+    """For a ``scene_dependent`` oracle (:attr:`RewardOracle.scene_dependent`): binds it to ``env`` if it is
+    unbound and lets it take the scene before the step (``observations``: the batch acted on, one per
+    member). Whether the oracle is one (call ``oracle.after_step()`` then)."""
+    if not getattr(oracle, "scene_dependent", False):
+        return False
+    if getattr(oracle, "env", None) is None:
+        oracle.bind(env)  # type: ignore[attr-defined]
+    oracle.before_step(observations)
+    return True
+
+
 def _resolve_oracle(oracle: Any, env: Any) -> Any:
     if isinstance(oracle, str):
         if oracle != "auto":
@@ -275,6 +293,7 @@ class _RegretOutput(SignalAccessors):
         self.output = output
         self.beta = float(beta)
         self.signal = RegretSignal(observation_space, _resolve_oracle(oracle, env), eps, k, norm, mode, seed, reward_source, update_oracle)
+        bind_scene_oracle(self.signal.oracle, env)
 
 
 class CCERReward(_RegretOutput, gym.Wrapper[ObsType, ActType, ObsType, ActType], gym.utils.RecordConstructorArgs):
@@ -355,9 +374,14 @@ class CCERReward(_RegretOutput, gym.Wrapper[ObsType, ActType, ObsType, ActType],
         if self._last_obs is None:
             raise gym.error.ResetNeeded("call reset() before step() on a CCERReward env")
         _check_action(self.env.action_space, action)
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        reward = float(reward)
-        regret, nb_min = self.signal.compute_one(self._last_obs, action, reward)
+        scene = scene_before_step(self.signal.oracle, self.env, None if self.sampler.flattened else np.asarray(self._last_obs)[None])
+        try:
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            reward = float(reward)
+            regret, nb_min = self.signal.compute_one(self._last_obs, action, reward)
+        finally:
+            if scene:
+                self.signal.oracle.after_step()
         info = dict(info)
         info[ENV_REWARD] = reward
         info[CCER_REGRET] = regret
@@ -433,12 +457,17 @@ class VectorCCERReward(_RegretOutput, VectorWrapper, gym.utils.RecordConstructor
         """Steps all members; one neighbourhood draw and one oracle call for the batch."""
         if self._last_obs is None:
             raise gym.error.ResetNeeded("call reset() before step() on a VectorCCERReward env")
-        obs, rewards, terminated, truncated, infos = self.env.step(actions)
-        rewards = np.asarray(rewards, dtype=np.float64)
-        last = self._last_obs
-        if self.sampler.flattened:  # Dict/Tuple members: one observation each
-            last = list(iterate(self.observation_space, last))
-        out = self.signal.compute(last, np.asarray(actions), rewards, valid=~self._resetting)
+        scene = scene_before_step(self.signal.oracle, self.env, None if self.sampler.flattened else self._last_obs)
+        try:
+            obs, rewards, terminated, truncated, infos = self.env.step(actions)
+            rewards = np.asarray(rewards, dtype=np.float64)
+            last = self._last_obs
+            if self.sampler.flattened:  # Dict/Tuple members: one observation each
+                last = list(iterate(self.observation_space, last))
+            out = self.signal.compute(last, np.asarray(actions), rewards, valid=~self._resetting)
+        finally:
+            if scene:
+                self.signal.oracle.after_step()
         regret = np.where(self._resetting, 0.0, out[CCER_REGRET])
         nb_min = np.where(self._resetting, rewards, out[NEIGHBOUR_REWARD_MIN])
         infos = dict(infos)

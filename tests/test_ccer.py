@@ -207,7 +207,7 @@ def test_analytic_oracles_survive_copy_and_pickle(env_id: str) -> None:
     if env_id.startswith("highway"):
         import highway_env  # noqa: F401
     env = gym.make(env_id)
-    oracle = rw.oracles.for_env(env)
+    oracle = rw.oracles.for_env(env, prefer="analytic")
     obs, _ = env.reset(seed=0)
     act = np.asarray([RandomActions(env, 0)()])
     want = oracle(np.asarray(obs)[None], act)

@@ -379,7 +379,7 @@ def test_highway_reward_reads_the_twin_as_highway_env(env_id: str) -> None:
     assert _kernel_args(t) == _kernel_args(r)
     config = {"observation": {"type": "Kinematics", "normalize": False, "vehicles_count": 6}}
     assert _kernel_args(twin(env_id, config=config)) == _kernel_args(real(env_id, config=config))
-    oracle = for_env(t)
+    oracle = for_env(t, prefer="analytic")
     assert isinstance(oracle, HighwayReward)
     obs, _ = t.reset(seed=0)
     n = int(t.action_space.n)

@@ -2,6 +2,7 @@
 
 - :class:`MujocoSimulationReward`: the v5 MuJoCo envs, one simulated env step per row (``mujoco.rollout``).
 - :class:`MujocoLocomotionReward`: Hopper, Walker2d, HalfCheetah, Ant (v5), analytic, in Rust.
+- :class:`HighwaySimulationReward`: highway-env and its twin, one policy step of the scene each row describes, on the Rust twin.
 - :class:`HighwayReward`: highway-env kinematics observations, analytic.
 - :class:`DmcReward`: dm-control's walker, cheetah, hopper and cartpole tasks, analytic, in Rust.
 - :class:`LearnedRewardModel`: a small torch network fitted online, for any env.
@@ -14,6 +15,7 @@ from rad_wrappers.oracles.callable import CallableOracle
 from rad_wrappers.oracles.dmc import DmcReward
 from rad_wrappers.oracles.fidelity import Fidelity, measure_fidelity
 from rad_wrappers.oracles.highway import HighwayReward
+from rad_wrappers.oracles.highway_simulation import HighwaySimulationReward
 from rad_wrappers.oracles.learned import LearnedRewardModel
 from rad_wrappers.oracles.mujoco import MujocoLocomotionReward
 from rad_wrappers.oracles.selection import for_env
@@ -24,6 +26,7 @@ __all__ = [
     "CallableOracle",
     "DmcReward",
     "HighwayReward",
+    "HighwaySimulationReward",
     "LearnedRewardModel",
     "MujocoLocomotionReward",
     "MujocoSimulationReward",

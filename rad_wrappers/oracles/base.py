@@ -27,6 +27,12 @@ class RewardOracle(ABC):
     """
 
     exact: bool = False
+    #: Whether ``R(s, a)`` also reads the env's scene as it stands before the step (what the
+    #: observation does not carry, such as the unobserved vehicles of
+    #: :class:`~rad_wrappers.oracles.HighwaySimulationReward`). The regret wrappers then bind the
+    #: oracle to the env they wrap when it is unbound (``oracle.env is None``: ``bind(env)``) and
+    #: call :meth:`before_step` just before each env step and :meth:`after_step` once its regret is computed.
+    scene_dependent: bool = False
 
     def __call__(self, observations: Any, actions: Any) -> np.ndarray:
         """Rewards ``[M]`` (float64) of ``M`` observation-action pairs."""
@@ -43,6 +49,15 @@ class RewardOracle(ABC):
     @abstractmethod
     def rewards(self, observations: Any, actions: Any) -> np.ndarray:
         """Rewards ``[M]`` of ``M`` observation-action pairs (unchecked)."""
+
+    def before_step(self, observations: Any = None) -> None:
+        """Called by the regret wrappers just before the env steps, with the batch of observations acted on
+        (one per member): a ``scene_dependent`` oracle takes the scene here. No-op by default."""
+        return None
+
+    def after_step(self) -> None:
+        """Called by the regret wrappers once a step's regret is computed. No-op by default."""
+        return None
 
     def update(self, observations: Any, actions: Any, rewards: np.ndarray) -> None:
         """Observe real transitions ``(s, a, r)``; learned oracles fit on them. No-op by default."""

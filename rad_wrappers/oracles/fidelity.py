@@ -33,16 +33,28 @@ class Fidelity:
         return asdict(self)
 
 
-def collect_transitions(env: gym.Env, steps: int, seed: int, act: Callable[[Any], Any]) -> dict[str, np.ndarray]:
+def collect_transitions(
+    env: gym.Env,
+    steps: int,
+    seed: int,
+    act: Callable[[Any], Any],
+    before_step: Callable[[Any, Any], dict[str, Any]] | None = None,
+) -> dict[str, np.ndarray]:
     """``steps`` transitions of ``env`` from ``reset(seed=seed)``, acting ``act(obs)``, resetting at episode ends.
 
     Returns ``obs``, ``act`` (stacked, the observations acted on), ``reward`` (float64) and
-    ``episodes`` (a one-element array: the episodes begun).
+    ``episodes`` (a one-element array: the episodes begun). ``before_step(obs, action)``, when given,
+    runs just before each step (where a scene-dependent oracle must score it) and returns a dict of
+    values; each key is stacked over the steps into the result.
     """
     obs, _ = env.reset(seed=seed)
     seen, taken, paid, episodes = [], [], [], 1
+    extra: dict[str, list[Any]] = {}
     for _ in range(steps):
         action = act(obs)
+        if before_step is not None:
+            for key, value in before_step(obs, action).items():
+                extra.setdefault(key, []).append(value)
         next_obs, reward, terminated, truncated, _ = env.step(action)
         seen.append(np.array(obs))
         taken.append(np.array(action))
@@ -51,7 +63,23 @@ def collect_transitions(env: gym.Env, steps: int, seed: int, act: Callable[[Any]
         if terminated or truncated:
             obs, _ = env.reset()
             episodes += 1
-    return {"obs": np.stack(seen), "act": np.stack(taken), "reward": np.asarray(paid), "episodes": np.asarray([episodes])}
+    out = {"obs": np.stack(seen), "act": np.stack(taken), "reward": np.asarray(paid), "episodes": np.asarray([episodes])}
+    out.update({key: np.stack([np.asarray(v) for v in values]) for key, values in extra.items()})
+    return out
+
+
+def score_before_step(oracle: RewardOracle) -> Callable[[Any, Any], dict[str, Any]]:
+    """A ``collect_transitions`` hook scoring ``R(z_t, a_t)`` with a scene-dependent oracle, before the step, under ``"oracle"``."""
+
+    def score(obs: Any, action: Any) -> dict[str, Any]:
+        batch = np.asarray(obs)[None]
+        oracle.before_step(batch)
+        try:
+            return {"oracle": float(oracle(batch, np.asarray(action)[None])[0])}
+        finally:
+            oracle.after_step()
+
+    return score
 
 
 def measure_fidelity(
@@ -71,9 +99,11 @@ def measure_fidelity(
         policy: maps an observation to an action; random actions by default.
     """
     random_action = RandomActions(env, seed)
-    data = collect_transitions(env, steps, seed, (lambda obs: random_action()) if policy is None else policy)
-    # One batched oracle call for the whole rollout (the oracle is stateless here).
-    a, b = data["reward"], np.asarray(oracle(data["obs"], data["act"]), dtype=np.float64)
+    # A scene-dependent oracle scores each step before it is taken; any other, once for the whole rollout.
+    hook = score_before_step(oracle) if oracle.scene_dependent else None
+    data = collect_transitions(env, steps, seed, (lambda obs: random_action()) if policy is None else policy, hook)
+    scored = data["oracle"] if hook is not None else oracle(data["obs"], data["act"])
+    a, b = data["reward"], np.asarray(scored, dtype=np.float64)
     episodes = int(data["episodes"][0])
     corr = float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else float("nan")
     err = np.abs(a - b)

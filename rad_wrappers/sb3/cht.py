@@ -39,7 +39,7 @@ from rad_wrappers import _core
 from rad_wrappers._io import atomic_write, atomic_write_json, atomic_write_text
 from rad_wrappers.adversary import AdversaryEnv, check_weights, write_description
 from rad_wrappers.attacks.base import Attack, derive_seed
-from rad_wrappers.ccer import CCER_REGRET, ENV_REWARD
+from rad_wrappers.ccer import CCER_REGRET, ENV_REWARD, bind_scene_oracle, scene_before_step
 from rad_wrappers.error import InvalidArgumentError, SpaceNotSupportedError, UnknownChoiceError
 from rad_wrappers.neighbourhood import resolve_seed
 from rad_wrappers.oracles.base import RewardOracle
@@ -81,7 +81,7 @@ def default_oracle(env: gym.Env[Any, Any], seed: int | None = None, **kwargs: An
     An env whose unwrapped core has an exact ``reward_of(observations, actions)`` (such as
     :class:`~rad_wrappers.envs.RiskyPathEnv`) gets it as an exact
     :class:`~rad_wrappers.oracles.CallableOracle`; otherwise :func:`rad_wrappers.oracles.for_env`
-    (the simulation or analytic MuJoCo oracle, the analytic highway and dm-control ones, else a learned
+    (the simulation or analytic MuJoCo and highway oracles, the analytic dm-control ones, else a learned
     reward model; ``kwargs`` configure it: ``prefer`` and the learned model's arguments).
     """
     from rad_wrappers.oracles import for_env
@@ -191,6 +191,7 @@ class LevelRegret(gym.Wrapper[np.ndarray, Any, np.ndarray, Any], gym.utils.Recor
 
             oracle = CallableOracle(oracle)
         self.oracle: RewardOracle = oracle
+        bind_scene_oracle(oracle, env)
         self._rng = np.random.default_rng(np.random.SeedSequence([seed, 0]))
         self.level = 0
         self._true: np.ndarray | None = None
@@ -245,10 +246,15 @@ class LevelRegret(gym.Wrapper[np.ndarray, Any, np.ndarray, Any], gym.utils.Recor
         if self._true is None or self._seen is None:
             raise gym.error.ResetNeeded("call reset() before step() on a LevelRegret env")
         s, z = self._true, self._seen
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        reward = float(reward)
-        a = np.asarray(action)[None]
-        scored = self.oracle(np.stack([z, s]), np.concatenate([a, a]))
+        scene = scene_before_step(self.oracle, self.env, s[None])  # the true observation: the scene's reference
+        try:
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            reward = float(reward)
+            a = np.asarray(action)[None]
+            scored = self.oracle(np.stack([z, s]), np.concatenate([a, a]))
+        finally:
+            if scene:
+                self.oracle.after_step()
         regret = float(scored[0] - scored[1])
         if self.update_oracle and not getattr(self.oracle, "exact", False):
             self.oracle.update(s[None], a, np.asarray([reward]))

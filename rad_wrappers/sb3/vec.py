@@ -14,7 +14,16 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from rad_wrappers._io import atomic_write
-from rad_wrappers.ccer import CCER_REGRET, ENV_REWARD, NEIGHBOUR_REWARD_MIN, RegretSignal, SignalAccessors, _episode_seed
+from rad_wrappers.ccer import (
+    CCER_REGRET,
+    ENV_REWARD,
+    NEIGHBOUR_REWARD_MIN,
+    RegretSignal,
+    SignalAccessors,
+    _episode_seed,
+    bind_scene_oracle,
+    scene_before_step,
+)
 from rad_wrappers.error import InvalidArgumentError, OracleError, ShapeError, UnknownChoiceError
 from rad_wrappers.neighbourhood import NeighbourhoodSampler, resolve_seed
 from rad_wrappers.validation import check_choice, check_real
@@ -156,6 +165,8 @@ class VecCCERReward(SignalAccessors, VecEnvWrapper):
         # what a CCERReward seeded s_i draws), so a step is one compute on the batch.
         self.signal = RegretSignal(venv.observation_space, oracle, eps, k, norm, mode, seeds[0], reward_source, update_oracle)
         self.signal.sampler.reseed_rows(list(range(venv.num_envs)), seeds)
+        bind_scene_oracle(self.signal.oracle, venv)
+        self._scene = False
         self.seed_per_member = seeds
         self._pending_seeds: list[int | None] | None = None
         self._last_obs: Any = None
@@ -194,15 +205,21 @@ class VecCCERReward(SignalAccessors, VecEnvWrapper):
     def step_async(self, actions: np.ndarray) -> None:
         """Checks the ``N`` actions (before the members see them) and sends them."""
         self._actions = self._checked_actions(np.array(actions, copy=True))
+        self._scene = scene_before_step(self.signal.oracle, self.venv, None if self.signal.sampler.flattened else self._last_obs)
         self.venv.step_async(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._last_obs is None or self._actions is None:
             raise gym.error.ResetNeeded("call reset() before step() on a VecCCERReward env")
-        obs, rewards, dones, infos = self.venv.step_wait()
-        dtype = np.asarray(rewards).dtype if np.asarray(rewards).dtype.kind == "f" else np.dtype(np.float64)
-        env_rewards = np.asarray(rewards, dtype=np.float64).reshape(self.num_envs)
-        regret, nb_min = self._regrets(self._last_obs, self._actions, env_rewards)
+        try:
+            obs, rewards, dones, infos = self.venv.step_wait()
+            dtype = np.asarray(rewards).dtype if np.asarray(rewards).dtype.kind == "f" else np.dtype(np.float64)
+            env_rewards = np.asarray(rewards, dtype=np.float64).reshape(self.num_envs)
+            regret, nb_min = self._regrets(self._last_obs, self._actions, env_rewards)
+        finally:
+            if self._scene:
+                self.signal.oracle.after_step()
+                self._scene = False
         for i, info in enumerate(infos):
             info[ENV_REWARD] = float(env_rewards[i])
             info[CCER_REGRET] = float(regret[i])
@@ -250,7 +267,7 @@ class VecCCERReward(SignalAccessors, VecEnvWrapper):
         """The configuration, oracle and member seeds, without the vec env (which need not pickle).
         The signal pickles itself (its sampler keeps each member's row seed)."""
         state = self.__dict__.copy()
-        for key in ("venv", "class_attributes", "_last_obs", "_actions", "_pending_seeds"):
+        for key in ("venv", "class_attributes", "_last_obs", "_actions", "_pending_seeds", "_scene"):
             state.pop(key, None)
         return state
 
@@ -261,6 +278,7 @@ class VecCCERReward(SignalAccessors, VecEnvWrapper):
         self._last_obs = None
         self._actions = None
         self._pending_seeds = None
+        self._scene = False
 
     def set_venv(self, venv: VecEnv) -> None:
         """Wraps ``venv`` (after unpickling or :meth:`load`): it must have the saved number of members and spaces."""
@@ -279,6 +297,7 @@ class VecCCERReward(SignalAccessors, VecEnvWrapper):
         self.venv = venv
         self.class_attributes = dict(inspect.getmembers(self.__class__))
         self.render_mode = venv.render_mode
+        bind_scene_oracle(self.signal.oracle, venv)
 
     def save(self, path: str) -> None:
         """Pickles the wrapper (configuration, oracle, member seeds) to ``path``, as ``VecNormalize.save``;

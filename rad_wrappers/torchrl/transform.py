@@ -107,6 +107,13 @@ class CCERTransform(SignalAccessors, Transform):  # type: ignore[misc]
     # ---------------------------------------------------------------- the signal
 
     def _build(self, space: gym.Space[Any], oracle: Any) -> RegretSignal:
+        if getattr(oracle, "scene_dependent", False):
+            raise OracleError(
+                f"{type(oracle).__name__} reads the env's scene as it stands before each step, and a torchrl transform "
+                "only sees the step after it: use rad_wrappers.CCERReward under the GymEnv, or an oracle of the "
+                "observation alone (rad_wrappers.oracles.for_env(env, prefer='analytic'))",
+                "oracle",
+            )
         a = self._args
         self._signal = RegretSignal(
             space, oracle, a["eps"], a["k"], a["norm"], a["mode"], self.seed, a["reward_source"], a["update_oracle"]
@@ -142,6 +149,8 @@ class CCERTransform(SignalAccessors, Transform):  # type: ignore[misc]
             from rad_wrappers.oracles.selection import for_env
 
             oracle = for_env(base)
+            if oracle.scene_dependent:  # it would need the scene before the step, which a transform never sees
+                oracle = for_env(base, prefer="analytic")
         return self._build(space, oracle)
 
     def reseed(self, reset_seed: int) -> None:
