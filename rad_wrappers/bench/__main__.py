@@ -7,7 +7,7 @@ import datetime
 import os
 import platform
 
-from rad_wrappers.bench import highway_twin, regret_source, sampler, step, training
+from rad_wrappers.bench import highway_simulation, highway_twin, regret_source, sampler, simulation_oracle, step, training
 
 
 def _machine() -> str:
@@ -23,7 +23,7 @@ def _machine() -> str:
 def main(argv: list[str] | None = None) -> None:
     """Prints the tables as markdown."""
     parser = argparse.ArgumentParser(prog="python -m rad_wrappers.bench", description=__doc__)
-    parser.add_argument("--only", choices=["sampler", "step", "regret-source", "highway-twin", "training"], help="run one table only")
+    parser.add_argument("--only", choices=["sampler", "step", "regret-source", "highway-twin", "simulation-oracles", "training"], help="run one table only")
     parser.add_argument("--steps", type=int, default=2000, help="env steps per step-time measurement")
     args = parser.parse_args(argv)
     print(f"machine: {_machine()}; date: {datetime.date.today().isoformat()}\n")
@@ -52,6 +52,19 @@ def main(argv: list[str] | None = None) -> None:
     if args.only in (None, "highway-twin"):
         print("## The Rust twin of highway-env against highway-env (steps/s through gym.make, resets included)\n")
         print(highway_twin.table(highway_twin.run()))
+        print()
+    if args.only in (None, "simulation-oracles"):
+        c = simulation_oracle.cost()
+        print(f"## Simulation oracles: added step time against the analytic oracles (K = 10, eps = 3/255)\n")
+        print(f"{c['env']}, {c['steps']} random-action steps x {c['rounds']} rounds (fastest round), mujoco.rollout on {c['nthread']} threads:\n")
+        print("| env | bare µs/step | CCERReward analytic µs/step | CCERReward simulation µs/step | analytic / bare | simulation / bare | added time, simulation / analytic |")
+        print("|---|---:|---:|---:|---:|---:|---:|")
+        print(
+            f"| {c['env']} | {c['bare_us']:.1f} | {c['analytic_us']:.1f} | {c['simulation_us']:.1f} | {c['analytic_over_bare']:.2f}× "
+            f"| {c['simulation_over_bare']:.2f}× | {c['simulation_added_over_analytic_added']:.1f}× |"
+        )
+        print("\nhighway on the Rust twin (HighwaySimulationReward against HighwayReward):\n")
+        print(highway_simulation.cost_table(highway_simulation.cost()))
         print()
 
     if args.only == "training":
