@@ -160,7 +160,7 @@ def cost(env_ids: tuple[str, ...] = ENVS, steps: int = 500, rounds: int = 5) -> 
         a_env, s_env = gym.make(twin_id), gym.make(twin_id)
         analytic = CCERReward(a_env, HighwayReward(a_env), eps=EPS, k=K, seed=0)
         simulated = CCERReward(s_env, HighwaySimulationReward(s_env), eps=EPS, k=K, seed=0)
-        actions = list(np.random.default_rng(0).integers(0, int(bare.action_space.n), steps))
+        actions = list(np.random.default_rng(0).integers(0, int(bare.action_space.n), steps))  # type: ignore[attr-defined]  # the twin acts on Discrete(n)
         times: dict[str, list[float]] = {"bare": [], "analytic": [], "simulation": []}
         for _ in range(rounds):
             for name, env in (("bare", bare), ("analytic", analytic), ("simulation", simulated)):
