@@ -31,7 +31,7 @@ def _wrapped(env_id: str) -> rw.CCERReward:
 ENVS = ["Hopper-v5", "highway-fast-v0", "CartPole-v1", "ALE/Pong-v5"]
 EXPECTED_ORACLE = {
     "Hopper-v5": "MujocoSimulationReward",
-    "highway-fast-v0": "HighwayReward",
+    "highway-fast-v0": "HighwaySimulationReward",
     "CartPole-v1": "LearnedRewardModel",
     "ALE/Pong-v5": "LearnedRewardModel",
 }

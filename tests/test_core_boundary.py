@@ -449,6 +449,13 @@ def _valid_calls() -> dict[str, tuple[Callable[[], Any], list[Any], dict[str, An
         "HighwayVecSim.step": (lambda: vec().step, [np.array([1, 1])], {}),
         "HighwayVecSim.get_state": (lambda: vec().get_state, [1], {}),
         "HighwayVecSim.set_state": (lambda: vec().set_state, [0, _core.HighwaySim("highway-fast-v0").get_state()], {}),
+        "HighwayVecSim.snapshot": (lambda: vec().snapshot, [1], {}),
+        "HighwayScene": (lambda: _core.HighwayScene, [_core.HighwaySim("highway-fast-v0").snapshot()], {}),
+        "HighwayScene.step_batch": (
+            lambda: _core.HighwayScene(_core.HighwaySim("highway-fast-v0").snapshot()).step_batch,
+            [np.zeros((2, 25), dtype=np.float32), np.array([1, 3], dtype=np.int64)],
+            {"threads": 2},
+        ),
     }
 
 
