@@ -27,7 +27,8 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from rad_wrappers.bench.step import timed_rollout
+from rad_wrappers.bench.simulation_oracle import figures, fidelity_table as _table, fit_learned
+from rad_wrappers.bench.step import fastest_us
 from rad_wrappers.ccer import CCERReward
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
 from rad_wrappers.oracles.fidelity import collect_transitions
@@ -74,24 +75,9 @@ def _acting(env: gym.Env[Any, Any], seed: int, policy: Callable[[Any], Any] | No
 
 
 def _fit_learned(env_id: str, steps: int, seed: int, policy: Callable[[Any], Any] | None) -> LearnedRewardModel:
+    """The learned oracle, fitted on ``steps`` transitions of the twin acted on as the rollout is."""
     twin = gym.make(f"rad/{env_id}")
-    data = collect_transitions(twin, steps, seed, _acting(twin, seed, policy))
-    model = LearnedRewardModel(twin.observation_space, twin.action_space, seed=seed)
-    for i in range(0, steps, 8):
-        model.update(data["obs"][i : i + 8], data["act"][i : i + 8], data["reward"][i : i + 8])
-    return model
-
-
-def _figures(env_r: np.ndarray, pred: np.ndarray, nb_min: np.ndarray) -> dict[str, float]:
-    err = np.abs(pred - env_r)
-    corr = float(np.corrcoef(pred, env_r)[0, 1]) if pred.std() > 0 and env_r.std() > 0 else float("nan")
-    return {
-        "corr": corr,
-        "max_err": float(err.max()),
-        "mean_err": float(err.mean()),
-        "clipped_env": float(np.mean(env_r - nb_min < 0)),  # reward_source="env"
-        "clipped_oracle": float(np.mean(pred - nb_min < 0)),  # reward_source="oracle", before z joins the minimum
-    }
+    return fit_learned(twin, collect_transitions(twin, steps, seed, _acting(twin, seed, policy)), seed)
 
 
 def fidelity(env_ids: list[str] | None = None, steps: int = 1000, fit_steps: int = 2000, policy_steps: int = 10000, seed: int = 0) -> list[dict[str, Any]]:
@@ -124,11 +110,11 @@ def fidelity(env_ids: list[str] | None = None, steps: int = 1000, fit_steps: int
             nb_flat = data["neighbours"].reshape(n * K, *data["obs"].shape[1:])
             acts = np.asarray(data["act"]).reshape(n)
             oracles: list[tuple[str, Any]] = [("analytic", HighwayReward(env)), ("learned", _fit_learned(env_id, fit_steps, seed + 1, policy))]
-            out = {"simulation": _figures(env_r, data["sim_z"], data["sim_nb_min"])}
+            out = {"simulation": figures(env_r, data["sim_z"], data["sim_nb_min"])}
             for name, oracle in oracles:
                 pred = oracle(data["obs"], acts)
                 nb_min = oracle(nb_flat, np.repeat(acts, K)).reshape(n, K).min(axis=1)
-                out[name] = _figures(env_r, pred, nb_min)
+                out[name] = figures(env_r, pred, nb_min)
             for name in ("analytic", "simulation", "learned"):
                 rows.append({"env": env_id, "rollout": kind, "oracle": name, "steps": steps, "episodes": int(data["episodes"][0]), **out[name]})
             print(f"  {env_id} {kind}: {time.perf_counter() - t0:.0f} s", flush=True)
@@ -138,17 +124,7 @@ def fidelity(env_ids: list[str] | None = None, steps: int = 1000, fit_steps: int
 
 def fidelity_table(rows: list[dict[str, Any]]) -> str:
     """The rows as a markdown table."""
-    lines = [
-        "| env | rollout | oracle | correlation | max abs error | mean abs error | regret clipped, R(z,a) = env reward | regret clipped, R(z,a) = oracle |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        corr = "—" if np.isnan(r["corr"]) else f"{r['corr']:.4f}"
-        lines.append(
-            f"| {r['env']} | {r['rollout']} | {r['oracle']} | {corr} | {r['max_err']:.2e} | {r['mean_err']:.2e} "
-            f"| {r['clipped_env']:.1%} | {r['clipped_oracle']:.1%} |"
-        )
-    return "\n".join(lines)
+    return _table(rows, qvel_clip=False)
 
 
 def cost(env_ids: tuple[str, ...] = ENVS, steps: int = 500, rounds: int = 5) -> list[dict[str, Any]]:
@@ -161,11 +137,7 @@ def cost(env_ids: tuple[str, ...] = ENVS, steps: int = 500, rounds: int = 5) -> 
         analytic = CCERReward(a_env, HighwayReward(a_env), eps=EPS, k=K, seed=0)
         simulated = CCERReward(s_env, HighwaySimulationReward(s_env), eps=EPS, k=K, seed=0)
         actions = list(np.random.default_rng(0).integers(0, int(bare.action_space.n), steps))  # type: ignore[attr-defined]  # the twin acts on Discrete(n)
-        times: dict[str, list[float]] = {"bare": [], "analytic": [], "simulation": []}
-        for _ in range(rounds):
-            for name, env in (("bare", bare), ("analytic", analytic), ("simulation", simulated)):
-                times[name].append(timed_rollout(env, actions))
-        us = {name: min(t) / steps * 1e6 for name, t in times.items()}
+        us = fastest_us({"bare": bare, "analytic": analytic, "simulation": simulated}, actions, rounds)
         rows.append(
             {
                 "env": twin_id,

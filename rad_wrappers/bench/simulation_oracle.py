@@ -22,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 from rad_wrappers.ccer import CCERReward
-from rad_wrappers.bench.step import timed_rollout
+from rad_wrappers.bench.step import fastest_us
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
 from rad_wrappers.oracles.base import RewardOracle
 from rad_wrappers.oracles.fidelity import collect_transitions
@@ -45,11 +45,7 @@ def cost(env_id: str = "Hopper-v5", steps: int = 1000, rounds: int = 9, nthread:
     simulated = CCERReward(sim_env, MujocoSimulationReward(sim_env, nthread=nthread), eps=EPS, k=K, seed=0)
     bare.action_space.seed(0)
     actions = [bare.action_space.sample() for _ in range(steps)]
-    times: dict[str, list[float]] = {"bare": [], "analytic": [], "simulation": []}
-    for _ in range(rounds):
-        for name, env in (("bare", bare), ("analytic", analytic), ("simulation", simulated)):
-            times[name].append(timed_rollout(env, actions))
-    us = {name: min(t) / steps * 1e6 for name, t in times.items()}
+    us = fastest_us({"bare": bare, "analytic": analytic, "simulation": simulated}, actions, rounds)
     return {
         "env": env_id,
         "steps": steps,
@@ -76,24 +72,19 @@ def _rollout(env: gym.Env[Any, Any], steps: int, seed: int, policy: Callable[[An
     return collect_transitions(env, steps, seed, uniform if policy is None else policy)
 
 
-def _fit_learned(env: gym.Env[Any, Any], data: dict[str, np.ndarray], seed: int) -> LearnedRewardModel:
+def fit_learned(env: gym.Env[Any, Any], data: dict[str, np.ndarray], seed: int) -> LearnedRewardModel:
+    """A :class:`LearnedRewardModel` (defaults, ``seed``) fitted online, in batches of 8, on ``data``'s transitions."""
     model = LearnedRewardModel(env.observation_space, env.action_space, seed=seed)
     for i in range(0, len(data["reward"]), 8):
         model.update(data["obs"][i : i + 8], data["act"][i : i + 8], data["reward"][i : i + 8])
     return model
 
 
-def _score(oracle: RewardOracle, env: gym.Env[Any, Any], data: dict[str, np.ndarray], seed: int) -> dict[str, float]:
-    """Agreement with the env reward, and the share of regrets clipped to 0 (K = 10, eps = 3/255)."""
-    env_r = data["reward"]
-    pred = oracle(data["obs"], data["act"])
+def figures(env_r: np.ndarray, pred: np.ndarray, nb_min: np.ndarray) -> dict[str, float]:
+    """Agreement of ``pred`` with the env's rewards ``env_r``, and the share of regrets clipped to 0
+    given the neighbours' minimum ``nb_min`` (one per step)."""
     err = np.abs(pred - env_r)
     corr = float(np.corrcoef(pred, env_r)[0, 1]) if pred.std() > 0 and env_r.std() > 0 else float("nan")
-    sampler = NeighbourhoodSampler(env.observation_space, eps=EPS, k=K, seed=seed)
-    nb = sampler.sample(data["obs"].astype(env.observation_space.dtype))
-    n = len(env_r)
-    nb_r = oracle(nb.reshape(n * K, -1), np.repeat(data["act"], K, axis=0)).reshape(n, K)
-    nb_min = nb_r.min(axis=1)
     return {
         "corr": corr,
         "max_err": float(err.max()),
@@ -103,6 +94,17 @@ def _score(oracle: RewardOracle, env: gym.Env[Any, Any], data: dict[str, np.ndar
         # reward_source="oracle": R(z, a) is the oracle's; the clip removes oracle(z) − min < 0.
         "clipped_oracle": float(np.mean(pred - nb_min < 0)),
     }
+
+
+def _score(oracle: RewardOracle, env: gym.Env[Any, Any], data: dict[str, np.ndarray], seed: int) -> dict[str, float]:
+    """Agreement with the env reward, and the share of regrets clipped to 0 (K = 10, eps = 3/255)."""
+    env_r = data["reward"]
+    pred = oracle(data["obs"], data["act"])
+    sampler = NeighbourhoodSampler(env.observation_space, eps=EPS, k=K, seed=seed)
+    nb = sampler.sample(data["obs"].astype(env.observation_space.dtype))
+    n = len(env_r)
+    nb_r = oracle(nb.reshape(n * K, -1), np.repeat(data["act"], K, axis=0)).reshape(n, K)
+    return figures(env_r, pred, nb_r.min(axis=1))
 
 
 def _train_policy(env_id: str, timesteps: int, seed: int) -> Callable[[Any], Any]:
@@ -142,7 +144,7 @@ def fidelity(
             if MujocoLocomotionReward.supports(env):
                 oracles.append(("analytic", MujocoLocomotionReward(env)))
             oracles.append(("simulation", MujocoSimulationReward(env)))
-            oracles.append(("learned", _fit_learned(env, _rollout(env, fit_steps, seed + 1, policy), seed)))
+            oracles.append(("learned", fit_learned(env, _rollout(env, fit_steps, seed + 1, policy), seed)))
             clipped = _clipped_share(oracles, data)
             for name, oracle in oracles:
                 rows.append({"env": env_id, "rollout": kind, "oracle": name, "steps": steps, "clipped_obs": clipped, **_score(oracle, env, data, seed)})
@@ -160,18 +162,20 @@ def _clipped_share(oracles: list[tuple[str, RewardOracle]], data: dict[str, np.n
     return float(np.mean(np.abs(qvel).max(axis=1) >= 10.0))
 
 
-def fidelity_table(rows: list[dict[str, Any]]) -> str:
-    """The rows as a markdown table."""
-    lines = [
-        "| env | rollout | oracle | correlation | max abs error | mean abs error | regret clipped, R(z,a) = env reward | regret clipped, R(z,a) = oracle | steps with qvel at the ±10 clip |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
+def fidelity_table(rows: list[dict[str, Any]], qvel_clip: bool = True) -> str:
+    """The rows as a markdown table (``qvel_clip``: with the column of steps at Hopper's / Walker2d's ±10 clip)."""
+    head = "| env | rollout | oracle | correlation | max abs error | mean abs error | regret clipped, R(z,a) = env reward | regret clipped, R(z,a) = oracle |"
+    rule = "|---|---|---|---|---|---|---|---|"
+    if qvel_clip:
+        head, rule = head + " steps with qvel at the ±10 clip |", rule + "---|"
+    lines = [head, rule]
     for r in rows:
         corr = "—" if np.isnan(r["corr"]) else f"{r['corr']:.4f}"
-        lines.append(
+        line = (
             f"| {r['env']} | {r['rollout']} | {r['oracle']} | {corr} | {r['max_err']:.2e} | {r['mean_err']:.2e} "
-            f"| {r['clipped_env']:.1%} | {r['clipped_oracle']:.1%} | {r['clipped_obs']:.1%} |"
+            f"| {r['clipped_env']:.1%} | {r['clipped_oracle']:.1%} |"
         )
+        lines.append(line + (f" {r['clipped_obs']:.1%} |" if qvel_clip else ""))
     return "\n".join(lines)
 
 

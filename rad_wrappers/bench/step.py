@@ -30,6 +30,15 @@ def timed_rollout(env: gym.Env[Any, Any], actions: list[Any]) -> float:
     return time.perf_counter() - t0
 
 
+def fastest_us(envs: dict[str, gym.Env[Any, Any]], actions: list[Any], rounds: int) -> dict[str, float]:
+    """µs per step of each named env over ``actions``, timed in ``rounds`` alternating rounds, the fastest round of each."""
+    times: dict[str, list[float]] = {name: [] for name in envs}
+    for _ in range(rounds):
+        for name, env in envs.items():
+            times[name].append(timed_rollout(env, actions))
+    return {name: min(t) / len(actions) * 1e6 for name, t in times.items()}
+
+
 def run(steps: int = 2000, rounds: int = 15) -> list[dict[str, Any]]:
     """One row per env: µs per step bare and wrapped, and the added fraction."""
     rows = []
@@ -42,12 +51,9 @@ def run(steps: int = 2000, rounds: int = 15) -> list[dict[str, Any]]:
         wrapped = CCERReward(wrapped, for_env(wrapped, prefer="analytic"), eps=3 / 255, k=10, seed=0)
         bare.action_space.seed(0)
         actions = [bare.action_space.sample() for _ in range(n)]
-        t_bare, t_ccer = [], []
-        for _ in range(rounds):
-            t_bare.append(timed_rollout(bare, actions))
-            t_ccer.append(timed_rollout(wrapped, actions))
-        b, c = min(t_bare) / n, min(t_ccer) / n
-        rows.append({"env": env_id, "steps": n, "rounds": rounds, "bare_us": b * 1e6, "ccer_us": c * 1e6, "added": c / b - 1})
+        us = fastest_us({"bare": bare, "ccer": wrapped}, actions, rounds)
+        b, c = us["bare"], us["ccer"]
+        rows.append({"env": env_id, "steps": n, "rounds": rounds, "bare_us": b, "ccer_us": c, "added": c / b - 1})
         bare.close()
         wrapped.close()
     return rows

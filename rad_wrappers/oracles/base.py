@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from rad_wrappers.error import OracleError
+from rad_wrappers.error import OracleError, ShapeError
 
 
 class RewardOracle(ABC):
@@ -113,6 +113,47 @@ class KernelOracle(RewardOracle):
         self.__dict__.update(state)
         name, args, kwargs = self._kernel_spec
         self._build_kernel(name, *args, **kwargs)
+
+
+class RowKernelOracle(KernelOracle):
+    """A :class:`KernelOracle` over rows ``observations [M, obs_dim]`` and ``actions [M, action_dim]`` (float64).
+
+    Subclasses build a kernel with ``obs_dim``, ``action_dim`` and ``rewards(obs, actions)``, and
+    name what they serve in ``_served_as`` and how to pass a batch in ``_batch_hint`` (both in the
+    shape error).
+    """
+
+    _batch_hint = "pass a batch (add a leading axis for a single row)"
+
+    @property
+    def _served_as(self) -> str:
+        return type(self).__name__
+
+    @property
+    def obs_dim(self) -> int:
+        """Width of one observation."""
+        return int(self._kernel.obs_dim)
+
+    @property
+    def action_dim(self) -> int:
+        """Width of one action."""
+        return int(self._kernel.action_dim)
+
+    def rewards(self, observations: Any, actions: Any) -> np.ndarray:
+        """Rewards ``[M]`` of ``observations [M, obs_dim]`` and ``actions [M, action_dim]``."""
+        obs, act = self._inputs(observations, actions)
+        return np.asarray(self._kernel.rewards(obs, act))
+
+    def _inputs(self, observations: Any, actions: Any) -> tuple[np.ndarray, np.ndarray]:
+        obs = np.asarray(observations, dtype=np.float64)
+        act = np.asarray(actions, dtype=np.float64)
+        for arg, x, width in (("observations", obs, self.obs_dim), ("actions", act, self.action_dim)):
+            if x.ndim != 2:
+                raise ShapeError(
+                    f"wrong shape for `{arg}`: expected [M, {width}] for {self._served_as}, got {list(x.shape)}: {self._batch_hint}",
+                    arg,
+                )
+        return obs, act
 
 
 def _batch_len(x: Any, arg: str) -> int:

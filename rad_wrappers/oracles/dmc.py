@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from rad_wrappers.error import InvalidArgumentError, OracleError, ShapeError
-from rad_wrappers.oracles.base import EnvOracle, KernelOracle
+from rad_wrappers.oracles.base import EnvOracle, RowKernelOracle
 
 __all__ = ["DmcReward", "dm_control_task"]
 
@@ -22,7 +22,7 @@ _TASKS: dict[tuple[str, str], str] = {
 _WALKER_SPEEDS = {0: "stand", 1: "walk", 8: "run"}
 
 
-class DmcReward(EnvOracle, KernelOracle):
+class DmcReward(EnvOracle, RowKernelOracle):
     """Reward ``R(s, a)`` of a dm-control suite task from the flattened observation and the action.
 
     Serves ``dm_control/walker-{stand,walk,run}-v0``, ``dm_control/cheetah-run-v0``,
@@ -91,20 +91,11 @@ class DmcReward(EnvOracle, KernelOracle):
         self.task = _spec_task(env) or reward_task
         self._build_kernel("DmcRewardKernel", reward_task, **kernel_args)
 
-    @property
-    def obs_dim(self) -> int:
-        """Width of one flattened observation."""
-        return int(self._kernel.obs_dim)
+    _batch_hint = "pass a batch of flattened rows (gymnasium.spaces.flatten; add a leading axis for a single row)"
 
     @property
-    def action_dim(self) -> int:
-        """Width of one action."""
-        return int(self._kernel.action_dim)
-
-    def rewards(self, observations: Any, actions: Any) -> np.ndarray:
-        """Rewards ``[M]`` of flattened ``observations [M, obs_dim]`` and ``actions [M, action_dim]``."""
-        obs, act = self._inputs(observations, actions)
-        return self._kernel.rewards(obs, act)
+    def _served_as(self) -> str:
+        return f"dm_control/{self.task}"
 
     def quantities(self, observations: Any) -> dict[str, np.ndarray]:
         """The physics quantities the reward reads, ``[M]`` each: ``speed`` (the centre-of-mass
@@ -114,18 +105,6 @@ class DmcReward(EnvOracle, KernelOracle):
         if obs.ndim != 2:
             raise ShapeError(f"wrong shape for `observations`: expected [M, {self.obs_dim}], got {list(obs.shape)}", "observations")
         return dict(self._kernel.quantities(obs))
-
-    def _inputs(self, observations: Any, actions: Any) -> tuple[np.ndarray, np.ndarray]:
-        obs = np.asarray(observations, dtype=np.float64)
-        act = np.asarray(actions, dtype=np.float64)
-        for arg, x, width in (("observations", obs, self.obs_dim), ("actions", act, self.action_dim)):
-            if x.ndim != 2:
-                raise ShapeError(
-                    f"wrong shape for `{arg}`: expected [M, {width}] for dm_control/{self.task}, got {list(x.shape)}: "
-                    "pass a batch of flattened rows (gymnasium.spaces.flatten; add a leading axis for a single row)",
-                    arg,
-                )
-        return obs, act
 
     def __repr__(self) -> str:
         return f"DmcReward({self.task})"

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
-from rad_wrappers.error import InvalidArgumentError, OracleError, ShapeError
-from rad_wrappers.oracles.base import EnvOracle, KernelOracle
+from rad_wrappers.error import InvalidArgumentError, OracleError
+from rad_wrappers.oracles.base import EnvOracle, RowKernelOracle
 
 __all__ = ["MujocoLocomotionReward"]
 
@@ -22,7 +22,7 @@ _OLDER = {"hopper": "Hopper", "walker2d": "Walker2d", "half_cheetah": "HalfCheet
 _UNBOUNDED = (float("-inf"), float("inf"))
 
 
-class MujocoLocomotionReward(EnvOracle, KernelOracle):
+class MujocoLocomotionReward(EnvOracle, RowKernelOracle):
     """Reward ``R(s, a)`` of Hopper-v5, Walker2d-v5, HalfCheetah-v5 or Ant-v5 from observation and action.
 
     The weights, healthy ranges and observation layout are read from the env
@@ -96,19 +96,8 @@ class MujocoLocomotionReward(EnvOracle, KernelOracle):
             )
 
     @property
-    def obs_dim(self) -> int:
-        """Width of one observation."""
-        return int(self._kernel.obs_dim)
-
-    @property
-    def action_dim(self) -> int:
-        """Width of one action."""
-        return int(self._kernel.action_dim)
-
-    def rewards(self, observations: Any, actions: Any) -> np.ndarray:
-        """Rewards ``[M]`` of ``observations [M, obs_dim]`` and ``actions [M, action_dim]``."""
-        obs, act = self._inputs(observations, actions)
-        return self._kernel.rewards(obs, act)
+    def _served_as(self) -> str:
+        return self.env_id
 
     def terms(self, observations: Any, actions: Any) -> dict[str, np.ndarray]:
         """The reward's terms ``[M]`` under the env's ``info`` names and signs.
@@ -126,33 +115,13 @@ class MujocoLocomotionReward(EnvOracle, KernelOracle):
             out["reward_contact"] = -t["contact_cost"]
         return out
 
-    def _inputs(self, observations: Any, actions: Any) -> tuple[np.ndarray, np.ndarray]:
-        obs = np.asarray(observations, dtype=np.float64)
-        act = np.asarray(actions, dtype=np.float64)
-        for arg, x, width in (("observations", obs, self.obs_dim), ("actions", act, self.action_dim)):
-            if x.ndim != 2:
-                raise ShapeError(
-                    f"wrong shape for `{arg}`: expected [M, {width}] for {self.env_id}, got {list(x.shape)}: "
-                    "pass a batch (add a leading axis for a single row)",
-                    arg,
-                )
-        return obs, act
-
     def __repr__(self) -> str:
         return f"MujocoLocomotionReward({self.env_id})"
 
 
 def _configuration(env: Any) -> tuple[str, str, dict[str, Any]]:
     """``(env id, body, kernel keyword arguments)`` read from ``env``, or :class:`OracleError`."""
-    u = getattr(env, "unwrapped", None)
-    if u is None:
-        raise OracleError(
-            f"`env` must be a gymnasium env, got {type(env).__name__}: pass e.g. gym.make('Hopper-v5')", "env"
-        )
-    cls = type(u)
-    served = _V5.get((cls.__module__, cls.__name__))
-    if served is None:
-        raise OracleError(_unsupported_reason(cls), "env")
+    u, served = served_env(env, _V5, _unsupported_reason)
     env_id, body = served
     _check_spaces(env, u, env_id)
     structure = dict(u.observation_structure)
@@ -184,6 +153,21 @@ def _configuration(env: Any) -> tuple[str, str, dict[str, Any]]:
         kwargs["contact_cost_weight"] = float(u._contact_cost_weight)
         kwargs["contact_force_range"] = _pair(u._contact_force_range)
     return env_id, body, kwargs
+
+
+def served_env(env: Any, table: dict[tuple[str, str], Any], reason: Callable[[type], str]) -> tuple[Any, Any]:
+    """``(env.unwrapped, table entry of its class)``, keyed by ``(module, class name)``; an
+    :class:`OracleError` naming ``env`` for a non-gymnasium env or, with ``reason(cls)``, a class not served."""
+    u = getattr(env, "unwrapped", None)
+    if u is None:
+        raise OracleError(
+            f"`env` must be a gymnasium env, got {type(env).__name__}: pass e.g. gym.make('Hopper-v5')", "env"
+        )
+    cls = type(u)
+    entry = table.get((cls.__module__, cls.__name__))
+    if entry is None:
+        raise OracleError(reason(cls), "env")
+    return u, entry
 
 
 def _unsupported_reason(cls: type) -> str:

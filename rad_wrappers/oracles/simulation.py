@@ -18,7 +18,7 @@ import numpy as np
 
 from rad_wrappers.error import InvalidArgumentError, OracleError, ShapeError
 from rad_wrappers.oracles.base import RewardOracle
-from rad_wrappers.oracles.mujoco import _check_spaces, _pair
+from rad_wrappers.oracles.mujoco import _check_spaces, _pair, served_env
 from rad_wrappers.validation import check_int
 
 __all__ = ["MujocoSimulationReward", "SimulatedStep"]
@@ -387,15 +387,7 @@ class MujocoSimulationReward(RewardOracle):
 
 def _configuration(env: Any) -> tuple[_Task, dict[str, Any]]:
     """``(task, configuration)`` read from ``env``, or :class:`OracleError`."""
-    u = getattr(env, "unwrapped", None)
-    if u is None:
-        raise OracleError(
-            f"`env` must be a gymnasium env, got {type(env).__name__}: pass e.g. gym.make('Hopper-v5')", "env"
-        )
-    cls = type(u)
-    task = _V5.get((cls.__module__, cls.__name__))
-    if task is None:
-        raise OracleError(_unsupported_reason(cls), "env")
+    u, task = served_env(env, _V5, _unsupported_reason)
     _check_spaces(env, u, task.env_id)
     structure = dict(getattr(u, "observation_structure", {}) or {})
     config: dict[str, Any] = {
