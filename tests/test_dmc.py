@@ -22,7 +22,7 @@ from rad_wrappers.attack_wrappers import CriticalPoint, ObservationAttack, Timed
 from rad_wrappers.attacks import PGD
 from rad_wrappers.error import OracleError, ShapeError
 from rad_wrappers.harness import default_t_adv, env_family, make_env
-from rad_wrappers.oracles import DmcReward, LearnedRewardModel, MujocoLocomotionReward, for_env
+from rad_wrappers.oracles import DmcReward, DmcSimulationReward, LearnedRewardModel, MujocoLocomotionReward, for_env
 from rad_wrappers.schedules import Every
 from rad_wrappers.snapshots import family_of, restore, snapshot
 from rad_wrappers.victims import TorchVictim
@@ -111,7 +111,7 @@ def test_oracle_equals_dm_control_reward_on_the_state_it_judges(task: str) -> No
 @pytest.mark.parametrize("task", SUITE)
 def test_oracle_reproduces_the_reward_of_each_step_it_returns(task: str) -> None:
     env = make_env(dmc_id(task), seed=0)
-    oracle = for_env(env)
+    oracle = for_env(env, prefer="analytic")
     assert isinstance(oracle, DmcReward) and oracle.task == task and not oracle.exact
     obs, _ = env.reset(seed=0)
     seen: list[Any] = []
@@ -132,13 +132,14 @@ def test_oracle_reproduces_the_reward_of_each_step_it_returns(task: str) -> None
         assert lag > 1e-9
 
 
-def test_for_env_picks_the_analytic_oracle_or_the_learned_model() -> None:
+def test_for_env_picks_the_simulation_or_analytic_oracle_or_the_learned_model() -> None:
     raw = gym.make("dm_control/cheetah-run-v0")
-    assert isinstance(for_env(raw), DmcReward) and DmcReward.supports(raw)
+    assert isinstance(for_env(raw), DmcSimulationReward) and DmcSimulationReward.supports(raw)
+    assert isinstance(for_env(raw, prefer="analytic"), DmcReward) and DmcReward.supports(raw)
     assert not MujocoLocomotionReward.supports(raw)
     other = make_env("dm_control/finger-spin-v0")
     chosen = for_env(other, seed=0)
-    assert isinstance(chosen, LearnedRewardModel) and not DmcReward.supports(other)
+    assert isinstance(chosen, LearnedRewardModel) and not DmcReward.supports(other) and not DmcSimulationReward.supports(other)
     assert not DmcReward.supports(gym.make("Hopper-v5")) and not DmcReward.supports(gym.make("CartPole-v1"))
     with pytest.raises(OracleError, match="finger"):
         DmcReward(other)
@@ -169,7 +170,7 @@ def test_kernel_pickles_and_refuses_bad_layouts() -> None:
 def test_ccer_on_the_raw_dict_env_and_on_the_flattened_env_agree() -> None:
     raw = rw.CCERReward(gym.make("dm_control/walker-walk-v0"), oracle="auto", eps=0.05, k=10, seed=0)
     flattened = rw.CCERReward(make_env("dm_control/walker-walk-v0"), oracle="auto", eps=0.05, k=10, seed=0)
-    assert isinstance(raw.oracle, DmcReward) and raw.sampler.flattened
+    assert isinstance(raw.oracle, DmcSimulationReward) and raw.sampler.flattened  # for_env's default, on flattened rows
     raw.reset(seed=5)
     flattened.reset(seed=5)
     rng = np.random.default_rng(0)

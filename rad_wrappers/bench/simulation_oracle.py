@@ -6,6 +6,9 @@ simulation oracle (``mujoco.rollout`` on ``--nthread`` threads), K = 10, eps = 3
 seeded random actions, timed in alternating rounds (fastest round reported, the least disturbed by
 other work on the machine).
 
+``--env`` takes the v5 MuJoCo ids and the dm-control tasks ``DmcSimulationReward`` serves
+(``dm_control/walker-walk-v0``, ...), built as training builds them (``make_env``).
+
 ``--fidelity``: for every served env, the analytic (where it exists), simulation and learned oracles
 side by side against the env's reward on random-action rollouts and on the rollouts of a briefly
 trained SB3 PPO policy: correlation, largest and mean error, and the share of steps whose regret
@@ -27,22 +30,50 @@ from rad_wrappers.neighbourhood import NeighbourhoodSampler
 from rad_wrappers.oracles.base import RewardOracle
 from rad_wrappers.oracles.fidelity import collect_transitions
 from rad_wrappers.oracles.learned import LearnedRewardModel
-from rad_wrappers.oracles.mujoco import MujocoLocomotionReward
 from rad_wrappers.oracles.simulation import MujocoSimulationReward
 
 EPS, K = 3 / 255, 10
+#: The envs ``python -m rad_wrappers.bench --only simulation-oracles`` times.
+COST_ENVS = ("Hopper-v5", "dm_control/walker-walk-v0", "dm_control/cheetah-run-v0", "dm_control/hopper-hop-v0", "dm_control/cartpole-swingup-v0")
 
 
 # --------------------------------------------------------------------------- cost
 
 
+def _make(env_id: str) -> gym.Env[Any, Any]:
+    """The env as training builds it (``make_env``: dm-control's flattened, highway's registered)."""
+    from rad_wrappers.harness import make_env
+
+    return make_env(env_id)
+
+
+def _analytic(env: gym.Env[Any, Any]) -> RewardOracle | None:
+    """``for_env(prefer="analytic")``'s oracle when it is an analytic one (``None`` for the learned fallback)."""
+    from rad_wrappers.oracles import for_env
+
+    oracle = for_env(env, prefer="analytic")
+    return None if isinstance(oracle, LearnedRewardModel) else oracle
+
+
+def _simulation(env: gym.Env[Any, Any], env_id: str, nthread: int = 2) -> RewardOracle:
+    from rad_wrappers.oracles import DmcSimulationReward
+
+    cls = DmcSimulationReward if env_id.startswith("dm_control/") else MujocoSimulationReward
+    return cls(env, nthread=nthread)
+
+
 def cost(env_id: str = "Hopper-v5", steps: int = 1000, rounds: int = 9, nthread: int = 2) -> dict[str, Any]:
-    """µs per step of the bare env, ``CCERReward`` (analytic) and ``CCERReward`` (simulation), and the ratios."""
-    bare = gym.make(env_id)
-    analytic_env = gym.make(env_id)
-    analytic = CCERReward(analytic_env, MujocoLocomotionReward(analytic_env), eps=EPS, k=K, seed=0)
-    sim_env = gym.make(env_id)
-    simulated = CCERReward(sim_env, MujocoSimulationReward(sim_env, nthread=nthread), eps=EPS, k=K, seed=0)
+    """µs per step of the bare env, ``CCERReward`` (analytic) and ``CCERReward`` (simulation), and the ratios.
+
+    ``env_id`` is a v5 MuJoCo env or a served dm-control task (``dm_control/walker-walk-v0``, ...):
+    the analytic oracle is ``for_env(prefer="analytic")``'s, the simulation one
+    :class:`MujocoSimulationReward` or :class:`DmcSimulationReward` on ``nthread`` threads.
+    """
+    bare = _make(env_id)
+    analytic_env = _make(env_id)
+    analytic = CCERReward(analytic_env, _analytic(analytic_env), eps=EPS, k=K, seed=0)
+    sim_env = _make(env_id)
+    simulated = CCERReward(sim_env, _simulation(sim_env, env_id, nthread), eps=EPS, k=K, seed=0)
     bare.action_space.seed(0)
     actions = [bare.action_space.sample() for _ in range(steps)]
     us = fastest_us({"bare": bare, "analytic": analytic, "simulation": simulated}, actions, rounds)
@@ -112,7 +143,7 @@ def _train_policy(env_id: str, timesteps: int, seed: int) -> Callable[[Any], Any
     from stable_baselines3 import PPO
 
     torch.set_num_threads(1)
-    model = PPO("MlpPolicy", gym.make(env_id), seed=seed, device="cpu", verbose=0)
+    model = PPO("MlpPolicy", _make(env_id), seed=seed, device="cpu", verbose=0)
     model.learn(timesteps)
 
     def act(obs: Any) -> Any:
@@ -132,7 +163,7 @@ def fidelity(
     """
     rows = []
     for env_id in env_ids or list(MujocoSimulationReward.supported_envs):
-        env = gym.make(env_id)
+        env = _make(env_id)
         kinds: list[tuple[str, Callable[[Any], Any] | None]] = [("random", None)]
         if policy_steps > 0:
             t0 = time.perf_counter()
@@ -141,9 +172,10 @@ def fidelity(
         for kind, policy in kinds:
             data = _rollout(env, steps, seed, policy)
             oracles: list[tuple[str, RewardOracle]] = []
-            if MujocoLocomotionReward.supports(env):
-                oracles.append(("analytic", MujocoLocomotionReward(env)))
-            oracles.append(("simulation", MujocoSimulationReward(env)))
+            analytic = _analytic(env)
+            if analytic is not None:
+                oracles.append(("analytic", analytic))
+            oracles.append(("simulation", _simulation(env, env_id)))
             oracles.append(("learned", fit_learned(env, _rollout(env, fit_steps, seed + 1, policy), seed)))
             clipped = _clipped_share(oracles, data)
             for name, oracle in oracles:
@@ -155,8 +187,7 @@ def fidelity(
 def _clipped_share(oracles: list[tuple[str, RewardOracle]], data: dict[str, np.ndarray]) -> float:
     """Share of steps whose observed velocities sit at Hopper's / Walker2d's ±10 clip (0 elsewhere)."""
     sim = next(o for name, o in oracles if name == "simulation")
-    assert isinstance(sim, MujocoSimulationReward)
-    if sim.env_id not in ("Hopper-v5", "Walker2d-v5"):
+    if not isinstance(sim, MujocoSimulationReward) or sim.env_id not in ("Hopper-v5", "Walker2d-v5"):
         return 0.0
     _, qvel = sim.states(data["obs"])
     return float(np.mean(np.abs(qvel).max(axis=1) >= 10.0))
@@ -186,7 +217,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=None, help="timed steps per round (cost, 1000) or scored steps per env (fidelity, 2000)")
     parser.add_argument("--rounds", type=int, default=9, help="cost: timed rounds per variant")
     parser.add_argument("--nthread", type=int, default=2, help="cost: mujoco.rollout threads")
-    parser.add_argument("--env", action="append", default=None, help="fidelity: env id (repeat; default all served)")
+    parser.add_argument("--env", action="append", default=None, help="env id (repeat; fidelity default: every v5 MuJoCo env served; cost default: Hopper-v5)")
     parser.add_argument("--fit-steps", type=int, default=3000, help="fidelity: transitions the learned model fits on")
     parser.add_argument("--policy-steps", type=int, default=20000, help="fidelity: PPO training steps (0 skips)")
     parser.add_argument("--seed", type=int, default=0)
@@ -195,7 +226,11 @@ def main(argv: list[str] | None = None) -> None:
         rows = fidelity(args.env, args.steps or 2000, args.fit_steps, args.policy_steps, args.seed)
         print(fidelity_table(rows))
         return
-    c = cost(steps=args.steps or 1000, rounds=args.rounds, nthread=args.nthread)
+    for env_id in args.env or ["Hopper-v5"]:
+        _print_cost(cost(env_id, steps=args.steps or 1000, rounds=args.rounds, nthread=args.nthread))
+
+
+def _print_cost(c: dict[str, Any]) -> None:
     print(f"{c['env']}, K = {c['k']}, eps = 3/255, {c['steps']} random-action steps x {c['rounds']} rounds (fastest round)")
     print(f"  unwrapped step                      {c['bare_us']:8.1f} us")
     print(f"  CCERReward(analytic) step           {c['analytic_us']:8.1f} us  ({c['analytic_over_bare']:.2f}x unwrapped)")

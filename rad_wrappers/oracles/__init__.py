@@ -4,7 +4,8 @@
 - :class:`MujocoLocomotionReward`: Hopper, Walker2d, HalfCheetah, Ant (v5), analytic, in Rust.
 - :class:`HighwaySimulationReward`: highway-env and its twin, one policy step of the scene each row describes, on the Rust twin.
 - :class:`HighwayReward`: highway-env kinematics observations, analytic.
-- :class:`DmcReward`: dm-control's walker, cheetah, hopper and cartpole tasks, analytic, in Rust.
+- :class:`DmcSimulationReward`: dm-control's walker, cheetah, hopper and cartpole tasks, one simulated control step per row (``mujoco.rollout``).
+- :class:`DmcReward`: the same tasks, analytic, in Rust.
 - :class:`LearnedRewardModel`: a small torch network fitted online, for any env.
 - :class:`CallableOracle`: a user function.
 - :func:`for_env`: the simulation oracle where one exists (``prefer="analytic"``: the analytic one), the learned model otherwise.
@@ -13,6 +14,7 @@
 from rad_wrappers.oracles.base import RewardOracle, check_rewards
 from rad_wrappers.oracles.callable import CallableOracle
 from rad_wrappers.oracles.dmc import DmcReward
+from rad_wrappers.oracles.dmc_simulation import DmcSimulationReward
 from rad_wrappers.oracles.fidelity import Fidelity, measure_fidelity
 from rad_wrappers.oracles.highway import HighwayReward
 from rad_wrappers.oracles.highway_simulation import HighwaySimulationReward
@@ -25,6 +27,7 @@ __all__ = [
     "RewardOracle",
     "CallableOracle",
     "DmcReward",
+    "DmcSimulationReward",
     "HighwayReward",
     "HighwaySimulationReward",
     "LearnedRewardModel",

@@ -8,6 +8,7 @@ from rad_wrappers.error import InvalidArgumentError
 from rad_wrappers.oracles.base import RewardOracle
 from rad_wrappers.oracles.callable import CallableOracle
 from rad_wrappers.oracles.dmc import DmcReward
+from rad_wrappers.oracles.dmc_simulation import DmcSimulationReward
 from rad_wrappers.oracles.highway import HighwayReward
 from rad_wrappers.oracles.highway_simulation import HighwaySimulationReward
 from rad_wrappers.oracles.learned import LearnedRewardModel
@@ -17,7 +18,7 @@ from rad_wrappers.validation import check_choice
 
 __all__ = ["for_env"]
 
-_SIMULATION: tuple[Any, ...] = (MujocoSimulationReward, HighwaySimulationReward)
+_SIMULATION: tuple[Any, ...] = (MujocoSimulationReward, HighwaySimulationReward, DmcSimulationReward)
 _ANALYTIC: tuple[Any, ...] = (MujocoLocomotionReward, HighwayReward, DmcReward)
 _PREFER = ("simulation", "analytic")
 
@@ -32,7 +33,9 @@ def for_env(env: Any, prefer: str = "simulation", **kwargs: Any) -> RewardOracle
     simulated env step per neighbour, correlation ≥ 0.986 with the env reward, but ~9× a bare
     Hopper step at K = 10, see docs/oracles-mujoco.md) and
     :class:`~rad_wrappers.oracles.HighwaySimulationReward` (highway-env and its twin: one policy
-    step of the scene each neighbour describes, see docs/oracles-highway.md); then :class:`MujocoLocomotionReward`, :class:`HighwayReward`, then
+    step of the scene each neighbour describes, see docs/oracles-highway.md) and
+    :class:`~rad_wrappers.oracles.DmcSimulationReward` (dm-control's walker, cheetah, hopper and
+    cartpole tasks: one simulated control step, see docs/oracles-dmc.md); then :class:`MujocoLocomotionReward`, :class:`HighwayReward`, then
     :class:`DmcReward` (dm-control's walker, cheetah, hopper and cartpole tasks), the first whose
     ``supports(env)`` says yes built as ``cls(env)``. Otherwise the learned model is built for the
     env's observation and action spaces (a vector env's single-member spaces; other dm-control

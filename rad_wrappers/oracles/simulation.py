@@ -21,7 +21,7 @@ from rad_wrappers.oracles.base import RewardOracle
 from rad_wrappers.oracles.mujoco import _check_spaces, _pair, served_env
 from rad_wrappers.validation import check_int
 
-__all__ = ["MujocoSimulationReward", "SimulatedStep"]
+__all__ = ["MujocoSimulationReward", "RolloutPhysics", "SimulatedStep"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +70,87 @@ class SimulatedStep:
     terms: dict[str, np.ndarray]
     terminated: np.ndarray
     x_velocity: np.ndarray
+
+
+class RolloutPhysics:
+    """A private copy of a MuJoCo model that steps batches of states in ``mujoco.rollout``'s thread pool.
+
+    Shared by the simulation oracles (:class:`MujocoSimulationReward`, and
+    :class:`~rad_wrappers.oracles.DmcSimulationReward` for dm-control). The live env's ``MjData``
+    is never touched. States are ``mjSTATE_FULLPHYSICS`` rows (time, qpos, qvel, act, ...) built from
+    the model's defaults with ``time = 0``. Pickles carry the model's bytes and rebuild the pool.
+
+    Args:
+        model: the env's ``mujoco.MjModel`` (copied).
+        nthread: threads of the pool; 0 runs on the calling thread.
+        private_data: also keep one ``MjData`` (``private``) for steps run outside the pool.
+    """
+
+    def __init__(self, model: Any, nthread: int, private_data: bool = False) -> None:
+        self.nthread = int(nthread)
+        self.private_data = bool(private_data)
+        self._model_bytes = pickle.dumps(model)
+        self._setup()
+
+    def _setup(self) -> None:
+        import mujoco
+        from mujoco import rollout
+
+        self.model = model = pickle.loads(self._model_bytes)
+        #: The ``mjtState`` spec of a state row.
+        self.spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
+        self.nstate = int(mujoco.mj_stateSize(model, self.spec))
+        self._datas = [mujoco.MjData(model) for _ in range(max(1, self.nthread))]
+        #: The extra ``MjData`` (``private_data=True``), else ``None``.
+        self.private: Any = mujoco.MjData(model) if self.private_data else None
+        self._pool = rollout.Rollout(nthread=self.nthread)
+        template = mujoco.MjData(model)
+        self._template = np.empty(self.nstate)
+        mujoco.mj_getState(model, template, self._template, self.spec)
+        self._template[0] = 0.0  # time
+
+    def initial_states(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """State rows ``[M, nstate]`` with ``qpos [M, nq]`` and ``qvel [M, nv]``, the rest the model's defaults."""
+        nq = self.model.nq
+        state = np.tile(self._template, (qpos.shape[0], 1))
+        state[:, 1 : 1 + nq] = qpos
+        state[:, 1 + nq : 1 + nq + self.model.nv] = qvel
+        return state
+
+    def split(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(qpos [M, nq], qvel [M, nv])`` of state rows (views)."""
+        nq = self.model.nq
+        return state[:, 1 : 1 + nq], state[:, 1 + nq : 1 + nq + self.model.nv]
+
+    def rollout(self, state: np.ndarray, act: np.ndarray, nstep: int) -> np.ndarray:
+        """The states after ``nstep`` physics steps of each row with ``ctrl = act``, in one ``mujoco.rollout`` call (GIL released).
+
+        Every row starts from a zero warm start, so a row's result does not depend on the batch,
+        the thread that ran it or the row before it. The arrays are built to the shapes
+        ``rollout`` takes, so its Python-side checks are skipped (``skip_checks=True``).
+        """
+        m = state.shape[0]
+        model = self.model
+        out = np.empty((m, nstep, self.nstate))
+        self._pool.rollout(
+            [model] * m,
+            self._datas,
+            np.ascontiguousarray(state),
+            np.ascontiguousarray(np.broadcast_to(act[:, None, :], (m, nstep, act.shape[1]))),
+            nstep=nstep,
+            initial_warmstart=np.zeros((m, model.nv)),
+            state=out,
+            sensordata=np.empty((m, nstep, model.nsensordata)),
+            skip_checks=True,
+        )
+        return out[:, -1, :]
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"nthread": self.nthread, "private_data": self.private_data, "_model_bytes": self._model_bytes}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._setup()
 
 
 class MujocoSimulationReward(RewardOracle):
@@ -148,12 +229,11 @@ class MujocoSimulationReward(RewardOracle):
         self.env_id = self.task.env_id
         self.exact = self.env_id in _EXACT
         u = env.unwrapped
-        self._model_bytes = pickle.dumps(u.model)
-        self._setup(pickle.loads(self._model_bytes))
+        self._physics = RolloutPhysics(u.model, self.nthread, private_data=True)
         width = self.config["skipped_qpos"]
         if self.task.forward == "body":
             self._body_id = int(self.config["main_body_id"])
-        need = self._model.nq - width + self._model.nv
+        need = self._physics.model.nq - width + self._physics.model.nv
         self.obs_dim = int(np.prod(u.observation_space.shape))
         if self.obs_dim < need:
             raise OracleError(
@@ -162,22 +242,7 @@ class MujocoSimulationReward(RewardOracle):
                 "pass a stock env or a CallableOracle of your own reward",
                 "env",
             )
-        self.action_dim = int(self._model.nu)
-
-    def _setup(self, model: Any) -> None:
-        import mujoco
-        from mujoco import rollout
-
-        self._model = model
-        self._fullphysics = int(mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
-        self._nstate = int(mujoco.mj_stateSize(model, self._fullphysics))
-        self._datas = [mujoco.MjData(model) for _ in range(max(1, self.nthread))]
-        self._last = mujoco.MjData(model)
-        self._pool = rollout.Rollout(nthread=self.nthread)
-        template = mujoco.MjData(model)
-        self._template = np.empty(self._nstate)
-        mujoco.mj_getState(model, template, self._template, self._fullphysics)
-        self._template[0] = 0.0  # time
+        self.action_dim = int(self._physics.model.nu)
 
     @classmethod
     def supports(cls, env: Any) -> bool:
@@ -208,61 +273,29 @@ class MujocoSimulationReward(RewardOracle):
         fs = int(self.config["frame_skip"])
         needs_data = self.task.forward in ("body", "mass_center") or self.task.contact is not None
         batched = fs - 1 if needs_data else fs
-        state = self._initial_states(qpos0, qvel0)
+        state = self._physics.initial_states(qpos0, qvel0)
         if batched > 0:
-            state = self._rollout(state, act, batched)
-        nq = self._model.nq
-        qpos = state[:, 1 : 1 + nq]
-        qvel = state[:, 1 + nq : 1 + nq + self._model.nv]
+            state = self._physics.rollout(state, act, batched)
+        qpos, qvel = self._physics.split(state)
         extra = self._last_step(state, act, qpos0, qvel0) if needs_data else {}
         if needs_data:
             qpos, qvel = extra["qpos"], extra["qvel"]
         return self._pay(qpos0, qpos, qvel, act, extra)
 
-    def _rollout(self, state: np.ndarray, act: np.ndarray, nstep: int) -> np.ndarray:
-        """The states after ``nstep`` physics steps of each row, in one ``mujoco.rollout`` call (GIL released).
-
-        Every row starts from a zero warm start, so a row's result does not depend on the batch,
-        the thread that ran it or the row before it. The arrays are built to the shapes
-        ``rollout`` takes, so its Python-side checks are skipped (``skip_checks=True``).
-        """
-        m = state.shape[0]
-        model = self._model
-        out = np.empty((m, nstep, self._nstate))
-        self._pool.rollout(
-            [model] * m,
-            self._datas,
-            np.ascontiguousarray(state),
-            np.ascontiguousarray(np.broadcast_to(act[:, None, :], (m, nstep, act.shape[1]))),
-            nstep=nstep,
-            initial_warmstart=np.zeros((m, model.nv)),
-            state=out,
-            sensordata=np.empty((m, nstep, model.nsensordata)),
-            skip_checks=True,
-        )
-        return out[:, -1, :]
-
     def states(self, observations: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(qpos [M, nq], qvel [M, nv])`` the observation rows describe (omitted positions set to 0)."""
         obs = np.asarray(observations, dtype=np.float64)
-        skip, nq, nv = int(self.config["skipped_qpos"]), self._model.nq, self._model.nv
+        skip, nq, nv = int(self.config["skipped_qpos"]), self._physics.model.nq, self._physics.model.nv
         qpos = np.zeros((obs.shape[0], nq))
         qpos[:, skip:] = obs[:, : nq - skip]
         qvel = np.array(obs[:, nq - skip : nq - skip + nv])
         return qpos, qvel
 
-    def _initial_states(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-        nq = self._model.nq
-        state = np.tile(self._template, (qpos.shape[0], 1))
-        state[:, 1 : 1 + nq] = qpos
-        state[:, 1 + nq : 1 + nq + self._model.nv] = qvel
-        return state
-
     def _last_step(self, state: np.ndarray, act: np.ndarray, qpos0: np.ndarray, qvel0: np.ndarray) -> dict[str, np.ndarray]:
         """The last physics step of each row on a private MjData, and what the env reads after it."""
         import mujoco
 
-        model, d = self._model, self._last
+        model, d = self._physics.model, self._physics.private
         m = state.shape[0]
         out: dict[str, np.ndarray] = {
             "qpos": np.empty((m, model.nq)),
@@ -277,7 +310,7 @@ class MujocoSimulationReward(RewardOracle):
             d.qvel[:] = qvel0[i]
             mujoco.mj_kinematics(model, d)
             out["pos_before"][i] = self._position(d)
-            mujoco.mj_setState(model, d, state[i], self._fullphysics)
+            mujoco.mj_setState(model, d, state[i], self._physics.spec)
             d.qacc_warmstart[:] = 0.0
             d.ctrl[:] = act[i]
             mujoco.mj_step(model, d)
@@ -291,7 +324,7 @@ class MujocoSimulationReward(RewardOracle):
     def _position(self, d: Any) -> np.ndarray:
         if self.task.forward == "body":
             return np.array(d.xpos[self._body_id, :2])
-        mass = self._model.body_mass
+        mass = self._physics.model.body_mass
         return np.asarray((mass[:, None] * d.xipos).sum(axis=0)[:2] / mass.sum())
 
     def _contact_cost(self, cfrc_ext: np.ndarray) -> float:
@@ -370,16 +403,6 @@ class MujocoSimulationReward(RewardOracle):
                 "actions",
             )
         return obs, np.ascontiguousarray(act)
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        for key in ("_model", "_datas", "_last", "_pool", "_template"):
-            state.pop(key, None)
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._setup(pickle.loads(self._model_bytes))
 
     def __repr__(self) -> str:
         return f"MujocoSimulationReward({self.env_id}, nthread={self.nthread})"
