@@ -310,12 +310,13 @@ def make_env(cfg: TrainConfig, rank: int = 0) -> Callable[[], gym.Env[Any, Any]]
     def thunk() -> gym.Env[Any, Any]:
         seed = member_seed(cfg.seed, rank)
         env = make_task_env(cfg.env, seed=cfg.seed, rank=rank, purpose="train")
-        ccer = cfg.recipe["ccer"]
-        oracle: Any = "auto"
-        if cfg.algo in ("rad-drn", "rad-ppo", "rad-drn-util"):
-            from rad_wrappers.oracles import for_env
+        if cfg.algo not in RECIPE_KEYS["ccer"]:  # no regret wrapper: the recipe's ccer and oracle are not read
+            env.action_space.seed(seed)
+            return env
+        from rad_wrappers.oracles import for_env
 
-            oracle = for_env(env, **{"seed": seed, **cfg.recipe.get("oracle", {})})
+        ccer = cfg.recipe["ccer"]
+        oracle = for_env(env, **{"seed": seed, **cfg.recipe.get("oracle", {})})
         wrap_kwargs: dict[str, Any] = {"k": int(ccer["k"]), "norm": ccer.get("norm", "linf"), "seed": seed}
         if ccer.get("mode") is not None:  # how the K neighbours are drawn (CCERReward's `mode`: uniform, sign)
             wrap_kwargs["mode"] = ccer["mode"]

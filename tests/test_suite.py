@@ -225,6 +225,27 @@ def test_a_cell_key_covers_its_whole_configuration() -> None:
     assert Cell("eval", "e", {}, {"victim": base.id}).id != Cell("eval", "e", {}, {"victim": changed.id}).id
 
 
+def test_a_vanilla_cell_key_ignores_the_regret_entries_it_does_not_read(monkeypatch: pytest.MonkeyPatch) -> None:
+    import rad_wrappers.train as train
+
+    hopper = EnvInfo("Hopper-v5", "mujoco", False, 5 / 255)
+    real = train.load_recipe
+
+    def train_ids(prefer: str) -> dict[str, Cell]:
+        def load(env: str, algo: str, path: str | None = None, overrides: list[str] | None = None) -> dict:
+            return {**real(env, algo, path, overrides), "oracle": {"prefer": prefer}}
+
+        monkeypatch.setattr(train, "load_recipe", load)
+        plan = build_plan([hopper], ("ppo", "rad-ppo"), ("none",), BUDGETS["smoke"], 0, "mujoco")
+        return {c.spec["method"]: c for c in plan.cells if c.kind == "train"}
+
+    analytic, simulation = train_ids("analytic"), train_ids("simulation")
+    assert analytic["ppo"].id == simulation["ppo"].id, "PPO reads neither ccer nor oracle: the same model"
+    assert analytic["rad-ppo"].id != simulation["rad-ppo"].id
+    assert "oracle" not in analytic["ppo"].spec["recipe"] and "ccer" not in analytic["ppo"].spec["recipe"]
+    assert simulation["rad-ppo"].spec["recipe"]["oracle"] == {"prefer": "simulation"}
+
+
 def test_plans_of_the_suites() -> None:
     twin = EnvInfo("rad/highway-fast-v0", "highway", True, 3 / 255)
     hopper = EnvInfo("Hopper-v5", "mujoco", False, 5 / 255)

@@ -90,10 +90,13 @@ class Plan:
         return cell
 
 
-def _recipe(recipe: dict[str, Any]) -> dict[str, Any]:
-    """The recipe as a cell keeps it: without the ``timesteps`` table (the cell holds its own resolved steps,
-    so another budget's entry changing does not retrain this one)."""
-    return {k: v for k, v in recipe.items() if k != "timesteps"}
+def _recipe(recipe: dict[str, Any], algo: str) -> dict[str, Any]:
+    """The recipe as a cell keeps it: the entries ``algo`` reads (``train.RECIPE_KEYS``; a vanilla agent does
+    not read ``ccer`` or ``oracle``, so changing RAD's oracle does not retrain it), without the ``timesteps``
+    table (the cell holds its own resolved steps, so another budget's entry changing does not retrain this one)."""
+    from rad_wrappers.train import RECIPE_KEYS
+
+    return {k: v for k, v in recipe.items() if k != "timesteps" and algo in RECIPE_KEYS.get(k, (algo,))}
 
 
 def _checkpoint_freq(timesteps: int) -> int:
@@ -118,14 +121,14 @@ def _train_cell(plan: Plan, info: EnvInfo, method: str, budget: Budget, seed: in
         adv_steps = _adversary_steps(adversary_recipe or {"timesteps": 10_000}, budget)
         spec = {"env": info.env, "method": method, "seed": seed,
                 "cht": {"agent": agent, "levels": budget.cht_levels, "agent_timesteps": train_timesteps(recipe, info.family, budget),
-                        "adversary_timesteps": adv_steps, "episodes": budget.seeds, "agent_recipe": _recipe(recipe),
+                        "adversary_timesteps": adv_steps, "episodes": budget.seeds, "agent_recipe": _recipe(recipe, agent),
                         "adversary_kind": kind, "adversary_recipe": adversary_recipe}}  # fmt: skip
         cell = Cell("train", f"{info.env}-{method}-s{seed}", spec)
     else:
         overrides = [f"n_episodes={budget.util_episodes}"] if method == "rad-drn-util" and budget.util_episodes else None
         recipe = load_recipe(info.env, method, overrides=overrides)
         steps = train_timesteps(recipe, info.family, budget)
-        spec = {"env": info.env, "method": method, "algo": method, "seed": seed, "timesteps": steps, "recipe": _recipe(recipe),
+        spec = {"env": info.env, "method": method, "algo": method, "seed": seed, "timesteps": steps, "recipe": _recipe(recipe, method),
                 "checkpoint_freq": _checkpoint_freq(steps)}  # fmt: skip
         deps = {}
         if method == "rad-drn-util":
