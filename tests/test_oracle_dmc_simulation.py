@@ -174,6 +174,8 @@ def test_refuses_what_it_cannot_simulate() -> None:
         oracle(np.zeros((2, 17)), np.zeros((2, 5)))
     with pytest.raises(OracleError, match="one action per observation"):
         oracle(np.zeros((2, 17)), np.zeros((3, 6)))
+    with pytest.raises(InvalidArgumentError, match="NaN"):
+        oracle(np.full((2, 17), np.nan), np.zeros((2, 6)))
     bent = make_env(dmc_id("walker-walk"))
     bent.unwrapped._env.physics.model.jnt_axis[4] = [1.0, 0.0, 0.0]  # type: ignore[attr-defined]  # a knee turning about x
     with pytest.raises((OracleError, InvalidArgumentError), match="planar"):  # the reward kernel refuses it first

@@ -15,10 +15,10 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from rad_wrappers.error import OracleError, ShapeError
+from rad_wrappers.error import OracleError
 from rad_wrappers.oracles.base import EnvOracle, RewardOracle
 from rad_wrappers.oracles.dmc import DmcReward, _flat_fields
-from rad_wrappers.oracles.simulation import RolloutPhysics
+from rad_wrappers.oracles.simulation import RolloutPhysics, check_rows
 from rad_wrappers.validation import check_int
 
 __all__ = ["DmcSimulationReward"]
@@ -170,21 +170,8 @@ class DmcSimulationReward(EnvOracle, RewardOracle):
         out[:, start : start + width] = values
 
     def _inputs(self, observations: Any, actions: Any) -> tuple[np.ndarray, np.ndarray]:
-        obs = np.asarray(observations, dtype=np.float64)
-        act = np.asarray(actions, dtype=np.float64)
-        for arg, x, width in (("observations", obs, self.obs_dim), ("actions", act, self.action_dim)):
-            if x.ndim != 2 or x.shape[1] != width:
-                raise ShapeError(
-                    f"wrong shape for `{arg}`: expected [M, {width}] for dm_control/{self.task}, got {list(x.shape)}: "
-                    "pass a batch of flattened rows (gymnasium.spaces.flatten; add a leading axis for a single row)",
-                    arg,
-                )
-        if obs.shape[0] != act.shape[0]:
-            raise ShapeError(
-                f"`actions` has {act.shape[0]} rows but `observations` has {obs.shape[0]}: pass one action per observation",
-                "actions",
-            )
-        return obs, np.ascontiguousarray(act)
+        hint = "pass a batch of flattened rows (gymnasium.spaces.flatten; add a leading axis for a single row)"
+        return check_rows(observations, actions, self.obs_dim, self.action_dim, f"dm_control/{self.task}", hint)
 
     def __repr__(self) -> str:
         return f"DmcSimulationReward({self.task}, nthread={self.nthread})"

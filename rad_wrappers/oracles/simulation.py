@@ -21,7 +21,7 @@ from rad_wrappers.oracles.base import RewardOracle
 from rad_wrappers.oracles.mujoco import _check_spaces, _pair, served_env
 from rad_wrappers.validation import check_int
 
-__all__ = ["MujocoSimulationReward", "RolloutPhysics", "SimulatedStep"]
+__all__ = ["MujocoSimulationReward", "RolloutPhysics", "SimulatedStep", "check_rows"]
 
 
 @dataclass(frozen=True)
@@ -386,26 +386,28 @@ class MujocoSimulationReward(RewardOracle):
         return np.asarray((z_lo < z) & (z < z_hi))  # humanoid
 
     def _inputs(self, observations: Any, actions: Any) -> tuple[np.ndarray, np.ndarray]:
-        obs = np.asarray(observations, dtype=np.float64)
-        act = np.asarray(actions, dtype=np.float64)
-        for arg, x, width in (("observations", obs, self.obs_dim), ("actions", act, self.action_dim)):
-            if x.ndim != 2 or x.shape[1] != width:
-                raise ShapeError(
-                    f"wrong shape for `{arg}`: expected [M, {width}] for {self.env_id}, got {list(x.shape)}: "
-                    "pass a batch (add a leading axis for a single row)",
-                    arg,
-                )
-            if not np.all(np.isfinite(x)):
-                raise InvalidArgumentError(f"`{arg}` contains NaN or infinite values: pass finite {arg}", arg)
-        if obs.shape[0] != act.shape[0]:
-            raise ShapeError(
-                f"`actions` has {act.shape[0]} rows but `observations` has {obs.shape[0]}: pass one action per observation",
-                "actions",
-            )
-        return obs, np.ascontiguousarray(act)
+        return check_rows(observations, actions, self.obs_dim, self.action_dim, self.env_id, "pass a batch (add a leading axis for a single row)")
 
     def __repr__(self) -> str:
         return f"MujocoSimulationReward({self.env_id}, nthread={self.nthread})"
+
+
+def check_rows(observations: Any, actions: Any, obs_dim: int, action_dim: int, served: str, hint: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(observations [M, obs_dim], actions [M, action_dim])`` as float64 (the actions C-contiguous, as
+    ``mujoco.rollout`` takes them), or :class:`ShapeError` / :class:`InvalidArgumentError` naming the argument."""
+    obs = np.asarray(observations, dtype=np.float64)
+    act = np.asarray(actions, dtype=np.float64)
+    for arg, x, width in (("observations", obs, obs_dim), ("actions", act, action_dim)):
+        if x.ndim != 2 or x.shape[1] != width:
+            raise ShapeError(f"wrong shape for `{arg}`: expected [M, {width}] for {served}, got {list(x.shape)}: {hint}", arg)
+        if not np.all(np.isfinite(x)):
+            raise InvalidArgumentError(f"`{arg}` contains NaN or infinite values: pass finite {arg}", arg)
+    if obs.shape[0] != act.shape[0]:
+        raise ShapeError(
+            f"`actions` has {act.shape[0]} rows but `observations` has {obs.shape[0]}: pass one action per observation",
+            "actions",
+        )
+    return obs, np.ascontiguousarray(act)
 
 
 def _configuration(env: Any) -> tuple[_Task, dict[str, Any]]:
