@@ -276,3 +276,37 @@ def test_env_info_takes_an_envs_own_design_radius() -> None:
     assert {c.spec["evaluate"]["eps"] for c in plan.cells if c.kind == "eval"} == {0.75}
     drn = next(c for c in plan.cells if c.kind == "train" and c.spec["method"] == "rad-drn")
     assert drn.spec["recipe"]["ccer"] == {"eps": 0.75, "k": 10, "norm": "linf", "mode": "sign"}  # agents/classic.yaml's envs entry
+
+
+def test_workers_exit_when_the_bench_process_is_killed() -> None:
+    import os
+    import subprocess
+    import time
+
+    code = (
+        "import concurrent.futures as cf, multiprocessing, os, time\n"
+        "from rad_wrappers.suite.execute import _init_worker\n"
+        "pool = cf.ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context('spawn'), initializer=_init_worker)\n"
+        "print(pool.submit(os.getpid).result(), flush=True)\n"
+        "pool.submit(time.sleep, 600)\n"
+        "time.sleep(600)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert parent.stdout is not None
+    worker = int(parent.stdout.readline())
+
+    def alive(pid: int) -> bool:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                return f.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has exited
+        except FileNotFoundError:
+            return False
+
+    assert alive(worker)
+    parent.kill()  # SIGKILL: no clean-up runs in the bench process
+    parent.wait()
+    deadline = time.monotonic() + 20
+    while alive(worker) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not alive(worker), "the worker outlived the bench that spawned it"
+    assert os.getpid() != worker

@@ -28,6 +28,28 @@ def _init_worker() -> None:
     import torch
 
     torch.set_num_threads(1)
+    _exit_with_parent()
+
+
+def _exit_with_parent(period: float = 1.0) -> None:
+    """Ends this worker process within ``period`` seconds of the bench process that spawned it ending.
+
+    A bench killed by a signal it does not handle (``SIGTERM`` from a scheduler, ``SIGKILL``) runs no
+    clean-up, and spawned workers would otherwise keep training their cells, beside a resumed bench
+    that trains the same cells into the same folders. The cells resume from their checkpoints.
+    """
+    import os
+    import threading
+    import time
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(period)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="rad-bench-parent-watch", daemon=True).start()
 
 
 def _serial(payloads: list[dict[str, Any]], on_done: OnDone) -> None:
