@@ -10,9 +10,11 @@
 #   hyperparams/ppo.yml, Walker2d-v3 / HalfCheetah-v3), written out in full in `envs:`; HalfCheetah's
 #   reached 6 250 (PPO) and 6 786 (RAD-PPO) here.
 ccer: {eps: 3/255, k: 10, norm: linf}
-# Training scores the neighbours with the analytic oracle (Rust, fused with the sampling; +38 % on a Hopper
-# step), not for_env's default simulation oracle (exact up to the clipped velocities, but ~9x a Hopper step
-# at K = 10: docs/oracles-mujoco.md). Every MuJoCo result in docs/ was trained this way.
+# Training scores the neighbours with the analytic oracle (Rust, fused with the sampling; +31-38 % on a
+# Hopper step), not for_env's default simulation oracle (exact up to the clipped velocities, but ~9.6x a
+# Hopper step at K = 10: docs/oracles-mujoco.md), except on Hopper-v5: there RAD-PPO reached 1 144 with
+# the analytic oracle and 2 965 with the simulation one (same settings and seed; docs/results.md), so
+# Hopper's entry below takes the simulation oracle (PPO does not read it).
 oracle: {prefer: analytic}
 n_envs: 1
 ppo: &ppo
@@ -21,6 +23,8 @@ ppo: &ppo
   timesteps: {smoke: 2048, small: 1000000, paper: 1000000}
   kwargs: {}
   envs:
+    Hopper-v5:
+      oracle: {prefer: simulation}
     Walker2d-v5:
       kwargs: {batch_size: 32, n_steps: 512, gamma: 0.99, learning_rate: 5.05041e-05, ent_coef: 0.000585045,
                clip_range: 0.1, n_epochs: 20, gae_lambda: 0.95, max_grad_norm: 1.0, vf_coef: 0.871923,
