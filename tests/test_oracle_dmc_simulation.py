@@ -45,7 +45,7 @@ def rollout(env: Any, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, np
 def test_reproduces_the_reward_of_every_step_on_the_true_observation(task: str) -> None:
     env = make_env(dmc_id(task), seed=0)
     oracle = DmcSimulationReward(env, nthread=0)
-    obs, act, paid = rollout(env, 150, seed=task.__len__())
+    obs, act, paid = rollout(env, 150, seed=len(task))
     simulated = oracle(obs, act)
     np.testing.assert_allclose(simulated, paid, rtol=0, atol=1e-8)
     if paid.std() > 1e-3:  # the analytic oracle judges the state acted on, one step behind

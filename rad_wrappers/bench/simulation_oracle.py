@@ -1,8 +1,8 @@
-"""``python -m rad_wrappers.bench.simulation_oracle``: cost and fidelity of ``MujocoSimulationReward``.
+"""``python -m rad_wrappers.bench.simulation_oracle``: cost and fidelity of ``MujocoSimulationReward`` and ``DmcSimulationReward``.
 
-Default (cost): one run times the unwrapped Hopper-v5 step, the step under ``CCERReward`` with the
-analytic oracle (``MujocoLocomotionReward``, fused Rust path) and under ``CCERReward`` with the
-simulation oracle (``mujoco.rollout`` on ``--nthread`` threads), K = 10, eps = 3/255, over the same
+Default (cost): one run per ``--env`` (default Hopper-v5) times the unwrapped step, the step under
+``CCERReward`` with the analytic oracle (``for_env(prefer="analytic")``'s, fused Rust path) and under
+``CCERReward`` with the simulation oracle (``mujoco.rollout`` on ``--nthread`` threads), K = 10, eps = 3/255, over the same
 seeded random actions, timed in alternating rounds (fastest round reported, the least disturbed by
 other work on the machine).
 

@@ -103,11 +103,13 @@ class DmcSimulationReward(EnvOracle, RewardOracle):
     def rewards(self, observations: Any, actions: Any) -> np.ndarray:
         """Rewards ``[M]`` of flattened ``observations [M, obs_dim]`` and ``actions [M, action_dim]``."""
         obs, act = self._inputs(observations, actions)
-        return np.asarray(self._reward(self.step_observations(obs, act), act))
+        return np.asarray(self._reward(self._step(obs, act), act))
 
     def step_observations(self, observations: Any, actions: Any) -> np.ndarray:
         """The flattened observations ``[M, obs_dim]`` of the states one control step from each row's."""
-        obs, act = self._inputs(observations, actions)
+        return self._step(*self._inputs(observations, actions))
+
+    def _step(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
         qpos, qvel = self.states(obs)
         state = self._physics.rollout(self._physics.initial_states(qpos, qvel), act, self.n_sub_steps)
         return self.observations(*self._physics.split(state))
@@ -205,6 +207,7 @@ def _calibrate(physics: RolloutPhysics, domain: str) -> dict[str, Any]:
         return {"kind": "qpos"}
     c = _planar_angles(mujoco, model, data, model.qpos0)
     xmat0 = data.xmat.reshape(-1, 3, 3).copy()
+    xpos0 = data.xpos.copy()
     if not np.allclose(xmat0[:, 1], [0, 1, 0], atol=1e-12):
         raise OracleError(f"the {domain} model has a body not upright about y at qpos0: the oracle needs a planar model", "env")
     below = {b: [d for d in range(model.nbody) if _is_below(model, d, b)] for b in range(model.nbody)}
@@ -230,8 +233,7 @@ def _calibrate(physics: RolloutPhysics, domain: str) -> dict[str, Any]:
     if domain == "walker":
         torso = int(model.body("torso").id)
         layout.update(observed=list(range(1, model.nbody)), rootx=slides[(1, 0, 0)], rootz=slides[(0, 0, 1)])
-        _planar_angles(mujoco, model, data, model.qpos0)
-        layout["z0"] = float(data.xpos[torso, 2])
+        layout["z0"] = float(xpos0[torso, 2])
         q = model.qpos0.copy()
         q[[adr for adr, *_ in hinges]] += _PROBE
         _planar_angles(mujoco, model, data, q)
