@@ -1,20 +1,21 @@
 # MuJoCo locomotion (Hopper-v5, Walker2d-v5, HalfCheetah-v5, Ant-v5): continuous actions, so the
 # Q-learning algorithms (dqn, rad-drn, rad-drn-util) do not apply. RAD-PPO takes PPO's settings: the
 # CCER advantage is the only change. `timesteps` is the training budget of each `rad bench --budget`.
-# - The default (Hopper, Ant) is SB3's PPO defaults under VecNormalize, the settings of CleanRL's
+# - The default (Hopper, Walker2d, Ant) is SB3's PPO defaults under VecNormalize, the settings of CleanRL's
 #   ppo_continuous_action.py (2048-step rollouts, 64-sample minibatches, 10 epochs, lr 3e-4, gamma 0.99,
-#   GAE 0.95, clip 0.2, a tanh [64, 64] actor and critic). The RL Zoo's tuned Hopper-v3 settings (512-step
-#   rollouts, ReLU [256, 256], log_std_init -2) left all four Hopper-v5 runs here, PPO and RAD-PPO on
-#   seeds 0 and 1, in the "stand still" optimum (~1 000 return over 1 000 steps; docs/results.md).
-# - Walker2d-v5 and HalfCheetah-v5 keep the RL Zoo's tuned settings (DLR-RM/rl-baselines3-zoo
-#   hyperparams/ppo.yml, Walker2d-v3 / HalfCheetah-v3), written out in full in `envs:`; HalfCheetah's
-#   reached 6 250 (PPO) and 6 786 (RAD-PPO) here.
+#   GAE 0.95, clip 0.2, a tanh [64, 64] actor and critic). The RL Zoo's tuned Hopper-v3 and Walker2d-v3
+#   settings (512-step rollouts, 20 epochs, ReLU [256, 256], log_std_init -2) left every Hopper-v5 run here
+#   (PPO and RAD-PPO, seeds 0 and 1) in the "stand still" optimum (~1 000 return) and a Walker2d-v5 PPO at
+#   536; with SB3's defaults that Walker2d PPO reached 2 268 (docs/results.md).
+# - HalfCheetah-v5 keeps the RL Zoo's tuned settings (DLR-RM/rl-baselines3-zoo hyperparams/ppo.yml,
+#   HalfCheetah-v3), written out in full in `envs:`; they reached 6 250 (PPO) and 6 786 (RAD-PPO) here.
 ccer: {eps: 3/255, k: 10, norm: linf}
 # Training scores the neighbours with the analytic oracle (Rust, fused with the sampling; +31-38 % on a
 # Hopper step), not for_env's default simulation oracle (exact up to the clipped velocities, but ~9.6x a
-# Hopper step at K = 10: docs/oracles-mujoco.md), except on Hopper-v5: there RAD-PPO reached 1 144 with
-# the analytic oracle and 2 965 with the simulation one (same settings and seed; docs/results.md), so
-# Hopper's entry below takes the simulation oracle (PPO does not read it).
+# Hopper step at K = 10: docs/oracles-mujoco.md), except on Hopper-v5 and Walker2d-v5: on Hopper
+# RAD-PPO reached 1 144 with the analytic oracle and 2 965 with the simulation one (same settings and
+# seed; docs/results.md), so Hopper's and Walker2d's entries below take the simulation oracle (PPO does
+# not read it).
 oracle: {prefer: analytic}
 n_envs: 1
 ppo: &ppo
@@ -26,14 +27,12 @@ ppo: &ppo
     Hopper-v5:
       oracle: {prefer: simulation}
     Walker2d-v5:
-      kwargs: {batch_size: 32, n_steps: 512, gamma: 0.99, learning_rate: 5.05041e-05, ent_coef: 0.000585045,
-               clip_range: 0.1, n_epochs: 20, gae_lambda: 0.95, max_grad_norm: 1.0, vf_coef: 0.871923,
-               policy_kwargs: &zoo_net {log_std_init: -2, ortho_init: false, activation_fn: relu,
-                                        net_arch: {pi: [256, 256], vf: [256, 256]}}}
+      oracle: {prefer: simulation}
     HalfCheetah-v5:
       kwargs: {batch_size: 64, n_steps: 512, gamma: 0.98, learning_rate: 2.0633e-05, ent_coef: 0.000401762,
                clip_range: 0.1, n_epochs: 20, gae_lambda: 0.92, max_grad_norm: 0.8, vf_coef: 0.58096,
-               policy_kwargs: *zoo_net}
+               policy_kwargs: {log_std_init: -2, ortho_init: false, activation_fn: relu,
+                               net_arch: {pi: [256, 256], vf: [256, 256]}}}
 rad-ppo: *ppo
 # Learned adversaries (`rad attack-train`, docs/adversary.md). Continuous (SA-PPO's optimal attack)
 # and director (PA-AD): PPO with ATLA's settings (huanzhang12/ATLA_robust_RL,

@@ -30,11 +30,13 @@ def test_recipes_follow_the_paper_and_take_overrides() -> None:
     assert drn["kwargs"]["learning_rate"] == 5e-4 and drn["kwargs"]["policy_kwargs"]["net_arch"] == [64]
     assert drn["ccer"]["eps"] == pytest.approx(3 / 255) and drn["ccer"]["k"] == 10
     ppo = load_recipe("Hopper-v5", "rad-ppo", overrides=["kwargs.learning_rate=1e-4", "ccer.eps=5/255", "kwargs.n_steps=64"])
-    # agents/mujoco.yaml: SB3's PPO defaults under VecNormalize for Hopper, only the overrides set; the RL Zoo's
-    # tuned settings, network included, merged in from the per-env entries for Walker2d and HalfCheetah.
+    # agents/mujoco.yaml: SB3's PPO defaults under VecNormalize for Hopper and Walker2d, only the overrides set,
+    # with their per-env simulation oracle; the RL Zoo's tuned settings, network included, merged in from
+    # HalfCheetah's per-env entry.
     assert set(ppo["kwargs"]) == {"learning_rate", "n_steps"} and ppo["normalize"] is True
     walker = load_recipe("Walker2d-v5", "rad-ppo")
-    assert walker["kwargs"]["learning_rate"] == pytest.approx(5.05041e-05) and walker["kwargs"]["policy_kwargs"]["activation_fn"] == "relu"
+    assert walker["kwargs"] == {} and walker["oracle"] == {"prefer": "simulation"}
+    assert load_recipe("HalfCheetah-v5", "rad-ppo")["oracle"] == {"prefer": "analytic"}
     cheetah = load_recipe("HalfCheetah-v5", "ppo")
     assert cheetah["kwargs"]["n_steps"] == 512 and cheetah["kwargs"]["policy_kwargs"]["net_arch"] == {"pi": [256, 256], "vf": [256, 256]}
     assert ppo["kwargs"]["learning_rate"] == 1e-4 and ppo["kwargs"]["n_steps"] == 64 and ppo["ccer"]["eps"] == pytest.approx(5 / 255)
