@@ -193,3 +193,4 @@ def test_bench_script_measures_dm_control_at_a_tiny_budget() -> None:
     assert "| dm_control/cheetah-run-v0 | random | simulation |" in bench.fidelity_table(rows, qvel_clip=False)
     c = bench.cost("dm_control/cheetah-run-v0", steps=20, rounds=1, nthread=0)
     assert c["simulation_us"] > c["bare_us"] > 0
+    assert 0 < c["physics_us"] < c["simulation_us"] - c["bare_us"] and c["rows"] == 10  # exact: R(z, a) is the env's

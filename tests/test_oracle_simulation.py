@@ -197,6 +197,9 @@ def test_bench_script_runs_at_a_tiny_budget() -> None:
     assert "| InvertedPendulum-v5 | random | simulation |" in bench.fidelity_table(rows)
     c = bench.cost(steps=20, rounds=1, nthread=0)
     assert c["simulation_us"] > c["bare_us"] > 0 and c["simulation_over_bare"] > 1
+    # The physics is part of the simulation step: 0 < rollout time < its added time; Hopper is not exact, so K + 1 rows.
+    assert 0 < c["physics_us"] < c["simulation_us"] - c["bare_us"] and c["rows"] == 11
+    assert 1 < c["physics_floor_over_bare"] < c["simulation_over_bare"]
 
 
 # --- refusals -----------------------------------------------------------------------------------

@@ -58,12 +58,12 @@ def main(argv: list[str] | None = None) -> None:
         c = costs[0]
         print(f"## Simulation oracles: added step time against the analytic oracles (K = 10, eps = 3/255)\n")
         print(f"{c['steps']} random-action steps x {c['rounds']} rounds (fastest round), mujoco.rollout on {c['nthread']} threads:\n")
-        print("| env | bare µs/step | CCERReward analytic µs/step | CCERReward simulation µs/step | analytic / bare | simulation / bare | added time, simulation / analytic |")
-        print("|---|---:|---:|---:|---:|---:|---:|")
+        print("| env | bare µs/step | CCERReward analytic µs/step | CCERReward simulation µs/step | of which mujoco.rollout µs/step | analytic / bare | simulation / bare | physics floor: (bare + rollout) / bare | added time, simulation / analytic |")
+        print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
         for c in costs:
             print(
-                f"| {c['env']} | {c['bare_us']:.1f} | {c['analytic_us']:.1f} | {c['simulation_us']:.1f} | {c['analytic_over_bare']:.2f}× "
-                f"| {c['simulation_over_bare']:.2f}× | {c['simulation_added_over_analytic_added']:.1f}× |"
+                f"| {c['env']} | {c['bare_us']:.1f} | {c['analytic_us']:.1f} | {c['simulation_us']:.1f} | {c['physics_us']:.1f} | {c['analytic_over_bare']:.2f}× "
+                f"| {c['simulation_over_bare']:.2f}× | {c['physics_floor_over_bare']:.2f}× | {c['simulation_added_over_analytic_added']:.1f}× |"
             )
         print("\nhighway on the Rust twin (HighwaySimulationReward against HighwayReward):\n")
         print(highway_simulation.cost_table(highway_simulation.cost()))

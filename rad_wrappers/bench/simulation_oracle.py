@@ -4,7 +4,8 @@ Default (cost): one run per ``--env`` (default Hopper-v5) times the unwrapped st
 ``CCERReward`` with the analytic oracle (``for_env(prefer="analytic")``'s, fused Rust path) and under
 ``CCERReward`` with the simulation oracle (``mujoco.rollout`` on ``--nthread`` threads), K = 10, eps = 3/255, over the same
 seeded random actions, timed in alternating rounds (fastest round reported, the least disturbed by
-other work on the machine).
+other work on the machine). It also reports the time spent inside ``mujoco.rollout``: the physics floor
+of the simulation oracle's cost.
 
 ``--env`` takes the v5 MuJoCo ids and the dm-control tasks ``DmcSimulationReward`` serves
 (``dm_control/walker-walk-v0``, ...), built as training builds them (``make_env``).
@@ -25,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 from rad_wrappers.ccer import CCERReward
-from rad_wrappers.bench.step import fastest_us
+from rad_wrappers.bench.step import timed_rollout
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
 from rad_wrappers.oracles.base import RewardOracle
 from rad_wrappers.oracles.fidelity import collect_transitions
@@ -68,26 +69,61 @@ def cost(env_id: str = "Hopper-v5", steps: int = 1000, rounds: int = 9, nthread:
     ``env_id`` is a v5 MuJoCo env or a served dm-control task (``dm_control/walker-walk-v0``, ...):
     the analytic oracle is ``for_env(prefer="analytic")``'s, the simulation one
     :class:`MujocoSimulationReward` or :class:`DmcSimulationReward` on ``nthread`` threads.
+    ``physics_us`` is the part of the simulation step spent inside ``mujoco.rollout`` (in the same
+    fastest round), so ``physics_floor_over_bare`` = (bare + physics) / bare is the ratio no glue
+    code around that physics can go below.
     """
     bare = _make(env_id)
     analytic_env = _make(env_id)
     analytic = CCERReward(analytic_env, _analytic(analytic_env), eps=EPS, k=K, seed=0)
     sim_env = _make(env_id)
-    simulated = CCERReward(sim_env, _simulation(sim_env, env_id, nthread), eps=EPS, k=K, seed=0)
+    oracle = _simulation(sim_env, env_id, nthread)
+    simulated = CCERReward(sim_env, oracle, eps=EPS, k=K, seed=0)
+    physics = _RolloutClock(oracle._physics)  # type: ignore[attr-defined]
     bare.action_space.seed(0)
     actions = [bare.action_space.sample() for _ in range(steps)]
-    us = fastest_us({"bare": bare, "analytic": analytic, "simulation": simulated}, actions, rounds)
+    envs = {"bare": bare, "analytic": analytic, "simulation": simulated}
+    times: dict[str, list[float]] = {name: [] for name in envs}
+    physics_s: list[float] = []
+    for _ in range(rounds):
+        for name, env in envs.items():
+            physics.seconds = 0.0
+            times[name].append(timed_rollout(env, actions))
+            if name == "simulation":
+                physics_s.append(physics.seconds)
+    us = {name: min(t) / steps * 1e6 for name, t in times.items()}
+    physics_us = physics_s[int(np.argmin(times["simulation"]))] / steps * 1e6
     return {
         "env": env_id,
         "steps": steps,
         "rounds": rounds,
         "nthread": nthread,
         "k": K,
+        "rows": K + (0 if getattr(oracle, "exact", False) else 1),
         **{f"{name}_us": v for name, v in us.items()},
+        "physics_us": physics_us,
         "analytic_over_bare": us["analytic"] / us["bare"],
         "simulation_over_bare": us["simulation"] / us["bare"],
+        "physics_floor_over_bare": (us["bare"] + physics_us) / us["bare"],
         "simulation_added_over_analytic_added": (us["simulation"] - us["bare"]) / max(us["analytic"] - us["bare"], 1e-9),
     }
+
+
+class _RolloutClock:
+    """Sums the seconds a :class:`~rad_wrappers.oracles.simulation.RolloutPhysics` spends in ``rollout`` (wraps it in place)."""
+
+    def __init__(self, physics: Any) -> None:
+        self.seconds = 0.0
+        inner = physics.rollout
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - t0
+
+        physics.rollout = timed
 
 
 # --------------------------------------------------------------------------- fidelity
@@ -235,6 +271,7 @@ def _print_cost(c: dict[str, Any]) -> None:
     print(f"  unwrapped step                      {c['bare_us']:8.1f} us")
     print(f"  CCERReward(analytic) step           {c['analytic_us']:8.1f} us  ({c['analytic_over_bare']:.2f}x unwrapped)")
     print(f"  CCERReward(simulation, {c['nthread']} threads) {c['simulation_us']:8.1f} us  ({c['simulation_over_bare']:.2f}x unwrapped)")
+    print(f"  of which mujoco.rollout             {c['physics_us']:8.1f} us  ({c['rows']} rows; floor {c['physics_floor_over_bare']:.2f}x unwrapped)")
     print(f"  added time, simulation / analytic   {c['simulation_added_over_analytic_added']:8.1f}x")
 
 
