@@ -246,6 +246,27 @@ def test_a_vanilla_cell_key_ignores_the_regret_entries_it_does_not_read(monkeypa
     assert simulation["rad-ppo"].spec["recipe"]["oracle"] == {"prefer": "simulation"}
 
 
+def test_a_regret_cell_records_the_oracle_preference_its_recipe_leaves_to_for_env() -> None:
+    # agents/highway.yaml names no oracle: training takes for_env's default, and the cell says so, so a cell
+    # trained when that default was another (the analytic HighwayReward, before issue 12) is not reused.
+    from rad_wrappers.harness import make_env
+    from rad_wrappers.oracles import for_env
+    from rad_wrappers.oracles.selection import DEFAULT_PREFER
+
+    twin = EnvInfo("rad/highway-fast-v0", "highway", True, 3 / 255)
+    plan = build_plan([twin], ("dqn", "rad-drn", "rad-cht"), ("none",), BUDGETS["smoke"], 0, "highway")
+    train = {c.spec["method"]: c for c in plan.cells if c.kind == "train"}
+    assert train["rad-drn"].spec["recipe"]["oracle"] == {"prefer": DEFAULT_PREFER} == {"prefer": "simulation"}
+    assert train["rad-cht"].spec["cht"]["agent_recipe"]["oracle"] == {"prefer": DEFAULT_PREFER}
+    assert "oracle" not in train["dqn"].spec["recipe"]
+    env = make_env(twin.env)
+    assert type(for_env(env, **train["rad-drn"].spec["recipe"]["oracle"])) is type(for_env(env))  # what training picks
+    # A recipe that names its oracle keeps it (agents/mujoco.yaml: the analytic one on HalfCheetah).
+    cheetah = EnvInfo("HalfCheetah-v5", "mujoco", False, 5 / 255)
+    plan = build_plan([cheetah], ("rad-ppo",), ("none",), BUDGETS["smoke"], 0, "mujoco")
+    assert next(c for c in plan.cells if c.kind == "train").spec["recipe"]["oracle"] == {"prefer": "analytic"}
+
+
 def test_plans_of_the_suites() -> None:
     twin = EnvInfo("rad/highway-fast-v0", "highway", True, 3 / 255)
     hopper = EnvInfo("Hopper-v5", "mujoco", False, 5 / 255)

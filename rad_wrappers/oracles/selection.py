@@ -16,14 +16,17 @@ from rad_wrappers.oracles.mujoco import MujocoLocomotionReward
 from rad_wrappers.oracles.simulation import MujocoSimulationReward
 from rad_wrappers.validation import check_choice
 
-__all__ = ["for_env"]
+__all__ = ["DEFAULT_PREFER", "for_env"]
 
 _SIMULATION: tuple[Any, ...] = (MujocoSimulationReward, HighwaySimulationReward, DmcSimulationReward)
 _ANALYTIC: tuple[Any, ...] = (MujocoLocomotionReward, HighwayReward, DmcReward)
 _PREFER = ("simulation", "analytic")
+#: ``for_env``'s default ``prefer``: what a recipe without an ``oracle`` entry trains with (``rad bench``
+#: writes it into such a cell's recipe, so a cell trained under an older default is not reused).
+DEFAULT_PREFER = "simulation"
 
 
-def for_env(env: Any, prefer: str = "simulation", **kwargs: Any) -> RewardOracle:
+def for_env(env: Any, prefer: str = DEFAULT_PREFER, **kwargs: Any) -> RewardOracle:
     """The exact, simulation or analytic reward oracle where one exists for ``env``, a :class:`LearnedRewardModel` otherwise.
 
     The candidates, in order: the env's own exact ``reward_of(observations, actions)`` when its

@@ -93,10 +93,18 @@ class Plan:
 def _recipe(recipe: dict[str, Any], algo: str) -> dict[str, Any]:
     """The recipe as a cell keeps it: the entries ``algo`` reads (``train.RECIPE_KEYS``; a vanilla agent does
     not read ``ccer`` or ``oracle``, so changing RAD's oracle does not retrain it), without the ``timesteps``
-    table (the cell holds its own resolved steps, so another budget's entry changing does not retrain this one)."""
+    table (the cell holds its own resolved steps, so another budget's entry changing does not retrain this one).
+
+    The ``oracle`` entry's ``prefer`` is written out when a regret algorithm's recipe leaves it to ``for_env``
+    (``{prefer: DEFAULT_PREFER}``, what training then does): the key then changes with that default, so a
+    cell trained before it preferred the simulation oracles (highway-env's, issue 12) is not reused."""
+    from rad_wrappers.oracles.selection import DEFAULT_PREFER
     from rad_wrappers.train import RECIPE_KEYS
 
-    return {k: v for k, v in recipe.items() if k != "timesteps" and algo in RECIPE_KEYS.get(k, (algo,))}
+    kept = {k: v for k, v in recipe.items() if k != "timesteps" and algo in RECIPE_KEYS.get(k, (algo,))}
+    if algo in RECIPE_KEYS["oracle"]:
+        kept["oracle"] = {"prefer": DEFAULT_PREFER, **(kept.get("oracle") or {})}
+    return kept
 
 
 def _checkpoint_freq(timesteps: int) -> int:
