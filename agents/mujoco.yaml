@@ -11,7 +11,7 @@
 #   HalfCheetah-v3), written out in full in `envs:`; they reached 6 250 (PPO) and 6 786 (RAD-PPO) here.
 ccer: {eps: 3/255, k: 10, norm: linf}
 # Training scores the neighbours with the analytic oracle (Rust, fused with the sampling; +31-38 % on a
-# Hopper step), not for_env's default simulation oracle (exact up to the clipped velocities, but ~9.6x a
+# Hopper step), not for_env's default simulation oracle (exact up to the clipped velocities, but ~7.2x a
 # Hopper step at K = 10: docs/oracles-mujoco.md), except on Hopper-v5 and Walker2d-v5: on Hopper
 # RAD-PPO reached 1 144 with the analytic oracle and 2 965 with the simulation one (same settings and
 # seed; docs/results.md), so Hopper's and Walker2d's entries below take the simulation oracle (PPO does

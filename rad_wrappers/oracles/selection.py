@@ -33,7 +33,7 @@ def for_env(env: Any, prefer: str = DEFAULT_PREFER, **kwargs: Any) -> RewardOrac
     unwrapped core has one (such as :class:`~rad_wrappers.envs.RiskyPathEnv`), as an exact
     :class:`CallableOracle`; with ``prefer="simulation"`` (the default)
     :class:`~rad_wrappers.oracles.simulation.MujocoSimulationReward` (the v5 MuJoCo envs: one
-    simulated env step per neighbour, correlation ≥ 0.986 with the env reward, but ~9× a bare
+    simulated env step per neighbour, correlation ≥ 0.986 with the env reward, but ~7× a bare
     Hopper step at K = 10, see docs/oracles-mujoco.md) and
     :class:`~rad_wrappers.oracles.HighwaySimulationReward` (highway-env and its twin: one policy
     step of the scene each neighbour describes, see docs/oracles-highway.md) and
