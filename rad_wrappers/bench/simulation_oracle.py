@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 from rad_wrappers.ccer import CCERReward
-from rad_wrappers.bench.step import timed_rollout
+from rad_wrappers.bench.step import round_seconds
 from rad_wrappers.neighbourhood import NeighbourhoodSampler
 from rad_wrappers.oracles.base import RewardOracle
 from rad_wrappers.oracles.fidelity import collect_transitions
@@ -82,15 +82,9 @@ def cost(env_id: str = "Hopper-v5", steps: int = 1000, rounds: int = 9, nthread:
     physics = _RolloutClock(oracle._physics)  # type: ignore[attr-defined]
     bare.action_space.seed(0)
     actions = [bare.action_space.sample() for _ in range(steps)]
+    physics_s: list[float] = []  # the rollout seconds of each simulation round
     envs = {"bare": bare, "analytic": analytic, "simulation": simulated}
-    times: dict[str, list[float]] = {name: [] for name in envs}
-    physics_s: list[float] = []
-    for _ in range(rounds):
-        for name, env in envs.items():
-            physics.seconds = 0.0
-            times[name].append(timed_rollout(env, actions))
-            if name == "simulation":
-                physics_s.append(physics.seconds)
+    times = round_seconds(envs, actions, rounds, after=lambda name: physics_s.append(physics.take()) if name == "simulation" else None)
     us = {name: min(t) / steps * 1e6 for name, t in times.items()}
     physics_us = physics_s[int(np.argmin(times["simulation"]))] / steps * 1e6
     return {
@@ -124,6 +118,11 @@ class _RolloutClock:
                 self.seconds += time.perf_counter() - t0
 
         physics.rollout = timed
+
+    def take(self) -> float:
+        """The seconds summed since the last call (and a fresh count)."""
+        seconds, self.seconds = self.seconds, 0.0
+        return seconds
 
 
 # --------------------------------------------------------------------------- fidelity

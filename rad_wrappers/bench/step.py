@@ -8,7 +8,7 @@ fastest round (the least disturbed by other work on the machine).
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
@@ -30,13 +30,23 @@ def timed_rollout(env: gym.Env[Any, Any], actions: list[Any]) -> float:
     return time.perf_counter() - t0
 
 
-def fastest_us(envs: dict[str, gym.Env[Any, Any]], actions: list[Any], rounds: int) -> dict[str, float]:
-    """µs per step of each named env over ``actions``, timed in ``rounds`` alternating rounds, the fastest round of each."""
+def round_seconds(
+    envs: dict[str, gym.Env[Any, Any]], actions: list[Any], rounds: int, after: Callable[[str], None] | None = None
+) -> dict[str, list[float]]:
+    """Seconds of each round of each named env over ``actions``, in ``rounds`` alternating rounds;
+    ``after(name)`` runs after each env's round (to read a counter of that round)."""
     times: dict[str, list[float]] = {name: [] for name in envs}
     for _ in range(rounds):
         for name, env in envs.items():
             times[name].append(timed_rollout(env, actions))
-    return {name: min(t) / len(actions) * 1e6 for name, t in times.items()}
+            if after is not None:
+                after(name)
+    return times
+
+
+def fastest_us(envs: dict[str, gym.Env[Any, Any]], actions: list[Any], rounds: int) -> dict[str, float]:
+    """µs per step of each named env over ``actions``, timed in ``rounds`` alternating rounds, the fastest round of each."""
+    return {name: min(t) / len(actions) * 1e6 for name, t in round_seconds(envs, actions, rounds).items()}
 
 
 def run(steps: int = 2000, rounds: int = 15) -> list[dict[str, Any]]:
