@@ -6,8 +6,8 @@
 #   GAE 0.95, clip 0.2, a tanh [64, 64] actor and critic). The RL Zoo's tuned Hopper-v3 and Walker2d-v3
 #   settings (512-step rollouts, 20 epochs, ReLU [256, 256], log_std_init -2) left every Hopper-v5 run here
 #   (PPO and RAD-PPO, seeds 0 and 1) in the "stand still" optimum (~1 000 return) and a Walker2d-v5 PPO at
-#   536; with SB3's defaults that Walker2d PPO reached 2 268 over its last 100 training episodes and 2 016
-#   in evaluation, still short of the usual return at one seed (docs/results.md).
+#   536; with SB3's defaults Walker2d PPO reached 2 016 (seed 0) and 4 163 (seed 1) in evaluation
+#   (docs/results.md).
 # - HalfCheetah-v5 keeps the RL Zoo's tuned settings (DLR-RM/rl-baselines3-zoo hyperparams/ppo.yml,
 #   HalfCheetah-v3), written out in full in `envs:`; they reached 6 250 (PPO) and 6 786 (RAD-PPO) here.
 ccer: {eps: 3/255, k: 10, norm: linf}
@@ -16,7 +16,7 @@ ccer: {eps: 3/255, k: 10, norm: linf}
 # Hopper step at K = 10: docs/oracles-mujoco.md), except on Hopper-v5 and Walker2d-v5: on Hopper
 # RAD-PPO reached 1 144 with the analytic oracle and 2 965 with the simulation one (same settings and
 # seed; docs/results.md), so Hopper's entry below takes the simulation oracle, and Walker2d's follows it
-# (its RAD-PPO with it, seed 0, reached 950: not competent either). PPO does not read the oracle.
+# (its RAD-PPO with it reached 950 and 1 082 at seeds 0 and 1: not competent). PPO does not read the oracle.
 oracle: {prefer: analytic}
 n_envs: 1
 ppo: &ppo
