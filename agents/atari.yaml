@@ -26,18 +26,21 @@ rad-drn-util:
   n_episodes: 500
   beta: 1.0
   kwargs: {learning_rate: 5.0e-4, learning_starts: 1000}
+# PPO and RAD-PPO: the Nature CNN with linear heads (`net_arch: []`, SB3's PPO default for CnnPolicy),
+# written out because RadPPO's own default is [256, 256] (appendix C); tests/test_train.py checks that
+# every recipe gives RAD-PPO PPO's network.
 ppo:
   policy: CnnPolicy
   timesteps: {smoke: 2048, small: 1000000, paper: 10000000}
   n_envs: 8
   kwargs: {n_steps: 128, n_epochs: 4, batch_size: 256, learning_rate: 2.5e-4, clip_range: 0.1,
-           ent_coef: 0.01, vf_coef: 0.5}
+           ent_coef: 0.01, vf_coef: 0.5, policy_kwargs: {net_arch: []}}
 rad-ppo:
   policy: CnnPolicy
   timesteps: {smoke: 2048, small: 1000000, paper: 10000000}
   n_envs: 8
   kwargs: {n_steps: 128, n_epochs: 4, batch_size: 256, learning_rate: 2.5e-4, clip_range: 0.1,
-           ent_coef: 0.01, vf_coef: 0.5}
+           ent_coef: 0.01, vf_coef: 0.5, policy_kwargs: {net_arch: []}}
 # Learned adversaries (`rad attack-train`, docs/adversary.md): they observe the victim's stacked
 # frames through the Nature CNN. Neighbourhood: the paper's WC adversary (appendix C), a Q-learner
 # over K neighbours, learning rate 0.05, 10 000 frames (the scan tries smaller rates: Adam at 0.05

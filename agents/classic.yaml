@@ -43,12 +43,14 @@ rad-drn-util:
       kwargs: {learning_rate: 5.0e-4, learning_starts: 100, gamma: 0.99, policy_kwargs: {net_arch: [64]}}
 # PPO and RAD-PPO: the RL Zoo's tuned CartPole-v1 settings (rl-baselines3-zoo hyperparams/ppo.yml:
 # 8 envs, 32-step rollouts, 20 epochs, linear learning-rate and clip schedules, 100 000 steps).
+# The network is written out: RadPPO's own default is [256, 256] (appendix C), SB3's PPO's [64, 64],
+# and RAD-PPO must train PPO's network (tests/test_train.py checks every recipe).
 ppo: &ppo
   policy: MlpPolicy
   n_envs: 8
   timesteps: {smoke: 2048, small: 100000, paper: 100000}
   kwargs: {n_steps: 32, batch_size: 256, gae_lambda: 0.8, gamma: 0.98, n_epochs: 20, ent_coef: 0.0,
-           learning_rate: lin_1.0e-3, clip_range: lin_0.2}
+           learning_rate: lin_1.0e-3, clip_range: lin_0.2, policy_kwargs: {net_arch: [64, 64]}}
 rad-ppo: *ppo
 # Learned adversaries (`rad attack-train`, docs/adversary.md): one section per AdversaryEnv kind,
 # with the default algorithm, the AdversaryEnv options (`env`), the default budget and the

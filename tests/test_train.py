@@ -33,9 +33,10 @@ def test_recipes_follow_the_paper_and_take_overrides() -> None:
     # agents/mujoco.yaml: SB3's PPO defaults under VecNormalize for Hopper and Walker2d, only the overrides set,
     # with their per-env simulation oracle; the RL Zoo's tuned settings, network included, merged in from
     # HalfCheetah's per-env entry.
-    assert set(ppo["kwargs"]) == {"learning_rate", "n_steps"} and ppo["normalize"] is True
+    assert set(ppo["kwargs"]) == {"learning_rate", "n_steps", "policy_kwargs"} and ppo["normalize"] is True
     walker = load_recipe("Walker2d-v5", "rad-ppo")
-    assert walker["kwargs"] == {} and walker["oracle"] == {"prefer": "simulation"}
+    assert walker["kwargs"] == {"policy_kwargs": {"net_arch": {"pi": [64, 64], "vf": [64, 64]}}}
+    assert walker["oracle"] == {"prefer": "simulation"}
     assert load_recipe("HalfCheetah-v5", "rad-ppo")["oracle"] == {"prefer": "analytic"}
     cheetah = load_recipe("HalfCheetah-v5", "ppo")
     assert cheetah["kwargs"]["n_steps"] == 512 and cheetah["kwargs"]["policy_kwargs"]["net_arch"] == {"pi": [256, 256], "vf": [256, 256]}
@@ -45,6 +46,49 @@ def test_recipes_follow_the_paper_and_take_overrides() -> None:
     assert info.value.arg == "algo"
     with pytest.raises(InvalidArgumentError, match="key=value"):
         load_recipe("CartPole-v1", "ppo", overrides=["kwargs.learning_rate"])
+
+
+def _recipe_envs() -> list[tuple[str, str]]:
+    """(family file, env id) for every env a PPO or RAD-PPO section names, plus one per family."""
+    import yaml
+
+    from rad_wrappers.train import AGENTS_DIR
+
+    default = {"classic": "CartPole-v1", "mujoco": "Hopper-v5", "atari": "ALE/Pong-v5", "highway": "highway-fast-v0", "dmc": "dm_control/cartpole-balance-v0"}
+    out = []
+    for family, env_id in default.items():
+        data = yaml.safe_load((AGENTS_DIR / f"{family}.yaml").read_text())
+        named = {env_id} | {e for algo in ("ppo", "rad-ppo") for e in (data.get(algo) or {}).get("envs", {}) or {}}
+        out += [(family, e) for e in sorted(named)]
+    return out
+
+
+@pytest.mark.parametrize(("family", "env_id"), _recipe_envs())
+def test_every_recipe_gives_rad_ppo_the_network_of_its_ppo(family: str, env_id: str) -> None:
+    # RadPPO's own default network is [256, 256] (appendix C), SB3's PPO's [64, 64] (Nature CNN heads: []): a
+    # recipe that leaves net_arch out trains RAD-PPO on a wider network than the PPO it is compared with, as
+    # agents/mujoco.yaml did for Hopper and Walker2d until 2026-12-25. The CCER advantage must be the only change.
+    ppo, rad = load_recipe(env_id, "ppo"), load_recipe(env_id, "rad-ppo")
+    assert rad["policy"] == ppo["policy"]
+    assert "net_arch" in rad["kwargs"].get("policy_kwargs", {}), f"agents/{family}.yaml: write rad-ppo's net_arch out for {env_id}"
+    assert rad["kwargs"].get("policy_kwargs") == ppo["kwargs"].get("policy_kwargs")
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "Walker2d-v5"])
+def test_rad_ppo_and_ppo_built_from_their_recipes_have_the_same_policy_network(tmp_path: pathlib.Path, env_id: str) -> None:
+    from rad_wrappers.train import _build, _vec_env
+
+    shapes = {}
+    for algo in ("ppo", "rad-ppo"):
+        cfg = TrainConfig(algo, env_id, 2048, 0, str(tmp_path / algo), load_recipe(env_id, algo))
+        venv = _vec_env(cfg)
+        try:
+            model = _build(cfg, venv, str(tmp_path / algo / "tb"))
+            shapes[algo] = {k: tuple(v.shape) for k, v in model.policy.state_dict().items()}
+        finally:
+            venv.close()
+    assert shapes["rad-ppo"] == shapes["ppo"]
+    assert any(shape == (64, 64) for shape in shapes["ppo"].values())  # two hidden layers of 64, not [256, 256]
 
 
 def _cfg(tmp: pathlib.Path, algo: str, env: str, steps: int, **recipe_set: str) -> TrainConfig:
