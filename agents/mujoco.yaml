@@ -2,8 +2,8 @@
 # Q-learning algorithms (dqn, rad-drn, rad-drn-util) do not apply. RAD-PPO takes PPO's settings: the
 # CCER advantage is the only change. `timesteps` is the training budget of each `rad bench --budget`.
 # The network is written out: with `kwargs: {}` (this file until 2026-12-25) PPO got SB3's [64, 64] and
-# RAD-PPO its own default, [256, 256], so every Hopper and Walker2d RAD-PPO in docs/results.md before
-# that date trained a network 4x wider than its PPO's (tests/test_train.py now checks every recipe).
+# RAD-PPO its own default, [256, 256], so every Hopper and Walker2d RAD-PPO in docs/results.md up to
+# then trained a network 4x wider than its PPO's (tests/test_train.py now checks every recipe).
 # - The default (Hopper, Walker2d, Ant) is SB3's PPO defaults under VecNormalize, the settings of CleanRL's
 #   ppo_continuous_action.py (2048-step rollouts, 64-sample minibatches, 10 epochs, lr 3e-4, gamma 0.99,
 #   GAE 0.95, clip 0.2, a tanh [64, 64] actor and critic). The RL Zoo's tuned Hopper-v3 and Walker2d-v3
@@ -19,7 +19,8 @@ ccer: {eps: 3/255, k: 10, norm: linf}
 # Hopper step at K = 10: docs/oracles-mujoco.md), except on Hopper-v5 and Walker2d-v5: on Hopper
 # RAD-PPO reached 1 144 with the analytic oracle and 2 965 with the simulation one (same settings and
 # seed; docs/results.md), so Hopper's entry below takes the simulation oracle, and Walker2d's follows it
-# (its RAD-PPO with it reached 950 and 1 082 at seeds 0 and 1: not competent). PPO does not read the oracle.
+# (its RAD-PPO with it reached 950 and 1 082 at seeds 0 and 1 on [256, 256], 2 564 at seed 1 on [64, 64]:
+# not competent). PPO does not read the oracle.
 oracle: {prefer: analytic}
 n_envs: 1
 ppo: &ppo

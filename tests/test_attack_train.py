@@ -66,8 +66,11 @@ def test_neighbourhood_adversary_beats_random_noise_on_cartpole(cartpole_victim:
     clean = evaluate(victim, "CartPole-v1", attack="none", episodes=10, seed=0)
     assert clean.summary["return_mean"] >= 400  # the victim is competent
     noise = evaluate(victim, "CartPole-v1", attack="random", eps=EPS, episodes=10, seed=0, t_adv=1)
-    summary = attack_train(_cfg(cartpole_victim, tmp_path / "adv", 5000, overrides=["kwargs.learning_rate=5e-3"]), progress=False)
-    assert summary["timesteps"] == 5000
+    # The recipe's own budget, 10 000 steps: at 5 000 this DQN had not yet found the victim's failure on a
+    # fresh machine of 2026-12-25 (torch 2.16, SB3 2.9.2: every attacked episode 500, and so were its last
+    # training episodes), where 10 000 took every episode to 51-69.
+    summary = attack_train(_cfg(cartpole_victim, tmp_path / "adv", 10_000, overrides=["kwargs.learning_rate=5e-3"]), progress=False)
+    assert summary["timesteps"] == 10_000
     attack = PolicyAttack.load(tmp_path / "adv" / "final.zip", seed=0)
     assert attack.kind == "neighbourhood" and float(attack.eps.max()) == pytest.approx(EPS)
     learned = evaluate(victim, "CartPole-v1", attack="policy", adversary=attack, episodes=10, seed=0, t_adv=1)

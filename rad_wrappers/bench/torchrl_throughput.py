@@ -93,7 +93,7 @@ def train(kind: str, args: Args) -> tuple[float, float]:
         for _ in range(args.epochs):
             for _ in range(args.frames_per_batch // args.minibatch):
                 out = loss(buffer.sample())
-                total = sum(v for k, v in out.items() if k.startswith("loss_"))
+                total = torch.stack([v for k, v in out.items() if k.startswith("loss_")]).sum()
                 optim.zero_grad()
                 total.backward()
                 nn.utils.clip_grad_norm_(loss.parameters(), 0.5)
