@@ -1,9 +1,9 @@
 # MuJoCo locomotion (Hopper-v5, Walker2d-v5, HalfCheetah-v5, Ant-v5): continuous actions, so the
 # Q-learning algorithms (dqn, rad-drn, rad-drn-util) do not apply. RAD-PPO takes PPO's settings: the
 # CCER advantage is the only change. `timesteps` is the training budget of each `rad bench --budget`.
-# The network is written out: with `kwargs: {}` (this file until 2026-12-25) PPO got SB3's [64, 64] and
-# RAD-PPO its own default, [256, 256], so every Hopper and Walker2d RAD-PPO in docs/results.md up to
-# then trained a network 4x wider than its PPO's (tests/test_train.py now checks every recipe).
+# The network is written out: with `kwargs: {}` (this file from 2026-12-18 to 2026-12-25) PPO got SB3's
+# [64, 64] and RAD-PPO its own default, [256, 256], so the Hopper and Walker2d RAD-PPOs docs/results.md
+# measured then trained a network 4x wider than their PPO's (tests/test_train.py now checks every recipe).
 # - The default (Hopper, Walker2d, Ant) is SB3's PPO defaults under VecNormalize, the settings of CleanRL's
 #   ppo_continuous_action.py (2048-step rollouts, 64-sample minibatches, 10 epochs, lr 3e-4, gamma 0.99,
 #   GAE 0.95, clip 0.2, a tanh [64, 64] actor and critic). The RL Zoo's tuned Hopper-v3 and Walker2d-v3

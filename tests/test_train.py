@@ -49,17 +49,18 @@ def test_recipes_follow_the_paper_and_take_overrides() -> None:
 
 
 def _recipe_envs() -> list[tuple[str, str]]:
-    """(family file, env id) for every env a PPO or RAD-PPO section names, plus one per family."""
+    """(family file, env id) for every env a PPO or RAD-PPO section names, plus one per family: every file
+    in agents/ (a new family without an env below fails here, rather than going unchecked)."""
     import yaml
 
     from rad_wrappers.train import AGENTS_DIR
 
-    default = {"classic": "CartPole-v1", "mujoco": "Hopper-v5", "atari": "ALE/Pong-v5", "highway": "highway-fast-v0", "dmc": "dm_control/cartpole-balance-v0"}
+    one_env = {"classic": "CartPole-v1", "mujoco": "Hopper-v5", "atari": "ALE/Pong-v5", "highway": "highway-fast-v0", "dmc": "dm_control/cartpole-balance-v0"}
     out = []
-    for family, env_id in default.items():
-        data = yaml.safe_load((AGENTS_DIR / f"{family}.yaml").read_text())
-        named = {env_id} | {e for algo in ("ppo", "rad-ppo") for e in (data.get(algo) or {}).get("envs", {}) or {}}
-        out += [(family, e) for e in sorted(named)]
+    for file in sorted(AGENTS_DIR.glob("*.yaml")):
+        data = yaml.safe_load(file.read_text())
+        named = {one_env[file.stem]} | {e for algo in ("ppo", "rad-ppo") for e in (data.get(algo) or {}).get("envs", {}) or {}}
+        out += [(file.stem, e) for e in sorted(named)]
     return out
 
 
