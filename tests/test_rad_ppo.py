@@ -171,6 +171,113 @@ def test_without_the_ccer_term_rad_ppo_is_ppo() -> None:
         assert th.allclose(a, b, atol=1e-6), name
 
 
+# --------------------------------------------------------------------------- termination
+
+
+class _Ledger(gym.Env[np.ndarray, int]):
+    """Three steps an episode, obs = step / 3, then a termination (or a time limit, ``truncate=True``).
+
+    The env writes the CCER infos itself (the reader takes them from any env): reward 0, regret 0.25
+    at every step, so what each step's stored regret holds beyond 0.25 is the bootstrap alone.
+    """
+
+    observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def __init__(self, truncate: bool = False) -> None:
+        self.truncate, self.t = truncate, 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(1, dtype=np.float32), {}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.t += 1
+        end = self.t == 3
+        info = {rw.ENV_REWARD: 0.0, rw.CCER_REGRET: 0.25}
+        return np.full(1, self.t / 3, dtype=np.float32), 0.0, end and not self.truncate, end and self.truncate, info
+
+
+def _collected(model: RadPPO) -> RegretRolloutBuffer:
+    """One rollout collected (no update, so the CCER critic is the one that valued each step)."""
+    _, callback = model._setup_learn(model.n_steps, None)
+    callback.on_training_start(locals(), globals())
+    model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)  # type: ignore[arg-type]
+    return model.rollout_buffer
+
+
+@pytest.mark.parametrize(
+    ("truncate", "terminal_regret", "bootstrapped"),
+    [(False, "zero", False), (False, "bootstrap", True), (True, "zero", True), (True, "bootstrap", True)],
+)
+def test_the_regret_after_an_episode_ends(truncate: bool, terminal_regret: str, bootstrapped: bool) -> None:
+    gamma = 0.9
+    model = RadPPO("MlpPolicy", _Ledger(truncate), n_steps=6, batch_size=6, gamma=gamma, terminal_regret=terminal_regret, seed=0)
+    regrets = _collected(model).regrets[:, 0]
+    with th.no_grad():
+        at_end = float(model.ccer_critic(th.ones((1, 1)))[0])  # the terminal observation, obs = 3 / 3
+    assert abs(at_end) > 1e-3  # an untrained critic, but not zero: the bootstrap shows
+    # Steps 2 and 5 end the two episodes; the others carry the env's regret alone.
+    np.testing.assert_allclose(regrets[[0, 1, 3, 4]], 0.25, rtol=1e-6)
+    np.testing.assert_allclose(regrets[[2, 5]], 0.25 + (gamma * at_end if bootstrapped else 0.0), rtol=1e-5)
+
+
+class _Exit(gym.Env[np.ndarray, int]):
+    """Stay (action 1) or leave (action 0, a termination); reward 0 either way, regret 0.1 every step.
+
+    Staying is no worse than leaving in reward or in any step's regret; only the regret still to come
+    differs, and only if a termination ends it. Episodes are capped at 20 steps (a time limit).
+    """
+
+    observation_space = spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        return np.full(1, 0.5, dtype=np.float32), {}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        info = {rw.ENV_REWARD: 0.0, rw.CCER_REGRET: 0.1}
+        return np.full(1, 0.5, dtype=np.float32), 0.0, int(action) == 0, False, info
+
+
+def _leave_probability(model: PPO) -> float:
+    with th.no_grad():
+        return float(model.policy.get_distribution(th.full((1, 1), 0.5)).distribution.probs[0, 0])
+
+
+_EXIT_KW = dict(n_steps=256, batch_size=64, n_epochs=4, learning_rate=3e-3, gamma=0.9, gae_lambda=0.0,
+                normalize_advantage=False, policy_kwargs=dict(net_arch=[16]), seed=0)  # fmt: skip
+
+
+@pytest.mark.parametrize("terminal_regret", ["zero", "bootstrap"])
+def test_only_a_zero_regret_after_termination_favours_ending_the_episode(terminal_regret: str) -> None:
+    # λ = 0: each step's regret advantage is r^δ + γ·δ(z') − δ(z) (δ(z') = 0 after a termination under
+    # "zero"), and here r^δ, z and z' are the same at every step, so leaving's CCER advantage exceeds
+    # staying's by exactly γ·δ(0.5) under "zero" and by nothing under "bootstrap".
+    env = gym.wrappers.TimeLimit(_Exit(), 20)
+    model = RadPPO("MlpPolicy", env, terminal_regret=terminal_regret, ccer_weight_max=1.0, ccer_weight_ramp=0.0, **_EXIT_KW)
+    buf = _collected(model)
+    ccer_adv, left = -buf.regret_advantages.reshape(-1), buf.actions.reshape(-1) == 0
+    assert left.any() and (~left).any()
+    with th.no_grad():
+        delta = float(model.ccer_critic(th.full((1, 1), 0.5))[0])
+    gap = ccer_adv[left].mean() - ccer_adv[~left].mean()
+    np.testing.assert_allclose(gap, 0.9 * delta if terminal_regret == "zero" else 0.0, atol=1e-5)
+    assert terminal_regret == "bootstrap" or abs(gap) > 1e-3
+
+
+def test_with_a_zero_regret_after_termination_the_policy_learns_to_end_episodes() -> None:
+    # Reward 0 either way: PPO has no reason to leave, and drifts to staying at this seed; RAD-PPO with
+    # the paper's zero regret after a termination learns to leave at once, as the critic's δ(0.5)
+    # grows towards the 0.1 / (1 − 0.9) = 1 of regret still to come.
+    rad = RadPPO("MlpPolicy", gym.wrappers.TimeLimit(_Exit(), 20), ccer_weight_max=1.0, ccer_weight_ramp=0.0, **_EXIT_KW).learn(4096)
+    ppo = PPO("MlpPolicy", gym.wrappers.TimeLimit(_Exit(), 20), **_EXIT_KW).learn(4096)
+    assert _leave_probability(rad) > 0.9
+    assert _leave_probability(ppo) < 0.5
+
+
 # --------------------------------------------------------------------------- ground truth
 
 
@@ -237,6 +344,7 @@ def test_missing_ccer_infos_raise_a_typed_error_naming_the_fix() -> None:
         ({"regret_source": "oracle"}, UnknownChoiceError, "regret_source"),
         ({"ccer_weight_max": -0.1}, InvalidArgumentError, "ccer_weight_max"),
         ({"ccer_weight_ramp": 1.5}, InvalidArgumentError, "ccer_weight_ramp"),
+        ({"terminal_regret": "clip"}, UnknownChoiceError, "terminal_regret"),
         ({"ccer_critic_arch": [64, 0]}, InvalidArgumentError, "ccer_critic_arch"),
     ],
 )
@@ -337,7 +445,7 @@ def test_qproxy_refuses_updates_without_next_states() -> None:
 @pytest.mark.parametrize("source", ["wrapper", "qproxy"])
 def test_save_load_resume_round_trip(tmp_path: os.PathLike[str], source: str) -> None:
     env = _cartpole() if source == "wrapper" else gym.make("CartPole-v1")
-    model = RadPPO("MlpPolicy", env, regret_source=source, seed=0, **SMALL).learn(SMALL["n_steps"])
+    model = RadPPO("MlpPolicy", env, regret_source=source, terminal_regret="bootstrap", seed=0, **SMALL).learn(SMALL["n_steps"])
     path = os.path.join(str(tmp_path), "rad.zip")
     model.save(path)
     loaded = RadPPO.load(path, env=env)
@@ -346,6 +454,7 @@ def test_save_load_resume_round_trip(tmp_path: os.PathLike[str], source: str) ->
     with th.no_grad():
         assert th.equal(model.ccer_critic(th.as_tensor(obs)), loaded.ccer_critic(th.as_tensor(obs)))
     assert loaded.regret_source == source and loaded.ccer_weight_max == model.ccer_weight_max
+    assert loaded.terminal_regret == "bootstrap"
     if source == "qproxy":
         acts = np.zeros(16, dtype=np.int64)
         np.testing.assert_array_equal(model.qproxy.rewards(obs, acts), loaded.qproxy.rewards(obs, acts))

@@ -31,6 +31,10 @@ Where the regret comes from (``regret_source``):
   as the CCER wrapper does, and adds a :class:`~rad_wrappers.sb3.qproxy.QProxyCallback` that fits
   the proxy on each rollout.
 
+When an episode terminates (not at a time limit), the regret after it is zero by default
+(``terminal_regret="zero"``, the paper's definition), so ending an episode early also ends its
+regret; ``terminal_regret="bootstrap"`` bootstraps it with the CCER critic as at a time limit.
+
 Either way RAD-PPO reads the regret from ``info`` only (one route): PPO's own
 ``collect_rollouts`` runs on the env seen through a thin reader that stores each step's
 ``info["ccer_regret"]`` and the CCER critic's value in the rollout buffer.
@@ -67,6 +71,7 @@ __all__ = ["RadPPO", "CCERCritic", "RegretRolloutBuffer", "RegretRolloutBufferSa
 SelfRadPPO = TypeVar("SelfRadPPO", bound="RadPPO")
 
 _REGRET_SOURCES = ("wrapper", "qproxy")
+_TERMINAL_REGRETS = ("zero", "bootstrap")
 _INFO_KEYS = (ENV_REWARD, CCER_REGRET)
 
 
@@ -245,7 +250,8 @@ class _InfoRegret(VecEnvWrapper):
     PPO's own ``collect_rollouts`` steps this view. At each step it reads ``info["env_reward"]`` and
     ``info["ccer_regret"]`` (:meth:`RadPPO._regret_from_infos`), stores the regret and the CCER
     critic's value of the observation acted on in the :class:`RegretRolloutBuffer`, bootstraps a
-    time-limited episode's regret with the critic as PPO bootstraps its reward, and returns the
+    time-limited episode's regret with the critic as PPO bootstraps its reward (a terminated one's too
+    with ``terminal_regret="bootstrap"``), and returns the
     env's reward (at the scale PPO's critic learns) as the step's reward.
     """
 
@@ -275,7 +281,9 @@ class _InfoRegret(VecEnvWrapper):
         regrets = regrets.astype(np.float32)
         for idx, done in enumerate(dones):
             # A time limit is not a terminal state: bootstrap the regret as PPO bootstraps the reward (SB3 issue #633).
-            if done and infos[idx].get("terminal_observation") is not None and infos[idx].get("TimeLimit.truncated", False):
+            # With terminal_regret="bootstrap" a termination is bootstrapped too, so ending the episode stops no regret.
+            truncated = infos[idx].get("TimeLimit.truncated", False)
+            if done and infos[idx].get("terminal_observation") is not None and (truncated or model.terminal_regret == "bootstrap"):
                 terminal_obs = model.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
                 with th.no_grad():
                     regrets[idx] += model.gamma * float(model.ccer_critic(terminal_obs)[0])  # type: ignore[arg-type]
@@ -310,6 +318,12 @@ class RadPPO(PPO):
         ccer_weight_ramp: the fraction of each ``learn`` call over which ``w`` rises linearly from
             0 to ``w_max`` (1.0: the whole call, the authors' ``linear`` schedule; 0: constant ``w_max``).
         ccer_critic_arch: hidden widths of the CCER critic's MLP.
+        terminal_regret: what the regret is after an episode *terminates* (a time limit is always
+            bootstrapped): ``"zero"`` (the paper's and the authors' definition: the regret stops with the
+            episode, so ending an episode early also ends its regret, and the CCER advantage favours the
+            actions that do) or ``"bootstrap"`` (the CCER critic's value of the terminal observation, as at a
+            time limit: a termination neither escapes regret nor adds any, and whether to end the episode is
+            left to the reward). See docs/rad-ppo.md, "Termination".
         qproxy: the :class:`~rad_wrappers.sb3.qproxy.QProxyOracle` to use with ``regret_source="qproxy"``;
             ``None`` builds one from ``qproxy_kwargs`` for the env's spaces. The env is then seen through
             :class:`~rad_wrappers.sb3.qproxy.QProxyRegret` (``get_env()`` returns it) and ``learn`` runs a
@@ -365,11 +379,13 @@ class RadPPO(PPO):
         ccer_weight_max: float = 0.8,
         ccer_weight_ramp: float = 1.0,
         ccer_critic_arch: list[int] | tuple[int, ...] = (64, 64),
+        terminal_regret: str = "zero",
         qproxy: Any = None,
         qproxy_kwargs: dict[str, Any] | None = None,
         _init_setup_model: bool = True,
     ) -> None:
         self.regret_source = check_choice(regret_source, "regret_source", _REGRET_SOURCES)
+        self.terminal_regret = check_choice(terminal_regret, "terminal_regret", _TERMINAL_REGRETS)
         self.ccer_weight_max = check_real(ccer_weight_max, "ccer_weight_max", 0.0, meaning="the final weight of the CCER advantage")
         self.ccer_weight_ramp = check_real(ccer_weight_ramp, "ccer_weight_ramp", 0.0, 1.0, meaning="a fraction of training")
         if isinstance(ccer_critic_arch, (str, bytes)) or not isinstance(ccer_critic_arch, (list, tuple)):
