@@ -20,7 +20,9 @@ ccer: {eps: 3/255, k: 10, norm: linf}
 # RAD-PPO reached 1 144 with the analytic oracle and 2 965 with the simulation one (same settings and
 # seed; docs/results.md), so Hopper's entry below takes the simulation oracle, and Walker2d's follows it
 # (its RAD-PPO with it reached 950 and 1 082 at seeds 0 and 1 on [256, 256], 2 564 at seed 1 on [64, 64]:
-# not competent). PPO does not read the oracle.
+# not competent; with `kwargs: {terminal_regret: bootstrap}` in a RAD-PPO section of its own, 5 372 at
+# seed 1, one seed, so RadPPO's default, the paper's zero regret after a fall, stays here). PPO does not
+# read the oracle.
 oracle: {prefer: analytic}
 n_envs: 1
 ppo: &ppo
