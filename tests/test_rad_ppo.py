@@ -148,9 +148,10 @@ def _twin_arms_oracle() -> rw.oracles.CallableOracle:
     return rw.oracles.CallableOracle(lambda obs, act: 1.0 + 10.0 * np.asarray(act).reshape(-1) * (obs[:, 0] - 0.5), exact=True)
 
 
-def _arm_one_probability(model: PPO) -> float:
+def _probability(model: PPO, action: int) -> float:
+    """The policy's probability of ``action`` at z = 0.5 (the only observation of _TwinArms and _Exit)."""
     with th.no_grad():
-        return float(model.policy.get_distribution(th.full((1, 1), 0.5)).distribution.probs[0, 1])
+        return float(model.policy.get_distribution(th.full((1, 1), 0.5)).distribution.probs[0, action])
 
 
 def test_ccer_advantage_moves_the_policy_off_the_regretful_arm() -> None:
@@ -159,8 +160,8 @@ def test_ccer_advantage_moves_the_policy_off_the_regretful_arm() -> None:
     rad = RadPPO("MlpPolicy", env, ccer_weight_max=1.0, ccer_weight_ramp=0.0, **kw).learn(2048)
     ppo = PPO("MlpPolicy", _TwinArms(), **kw).learn(2048)
     # The nominal advantage is zero on average: PPO has no reason to drift; RAD-PPO leaves arm 1.
-    assert _arm_one_probability(rad) < 0.1
-    assert _arm_one_probability(ppo) > 0.25
+    assert _probability(rad, 1) < 0.1
+    assert _probability(ppo, 1) > 0.25
 
 
 def test_without_the_ccer_term_rad_ppo_is_ppo() -> None:
@@ -242,11 +243,6 @@ class _Exit(gym.Env[np.ndarray, int]):
         return np.full(1, 0.5, dtype=np.float32), 0.0, int(action) == 0, False, info
 
 
-def _leave_probability(model: PPO) -> float:
-    with th.no_grad():
-        return float(model.policy.get_distribution(th.full((1, 1), 0.5)).distribution.probs[0, 0])
-
-
 _EXIT_KW = dict(n_steps=256, batch_size=64, n_epochs=4, learning_rate=3e-3, gamma=0.9, gae_lambda=0.0,
                 normalize_advantage=False, policy_kwargs=dict(net_arch=[16]), seed=0)  # fmt: skip
 
@@ -264,7 +260,7 @@ def test_only_a_zero_regret_after_termination_favours_ending_the_episode(termina
     with th.no_grad():
         delta = float(model.ccer_critic(th.full((1, 1), 0.5))[0])
     gap = ccer_adv[left].mean() - ccer_adv[~left].mean()
-    np.testing.assert_allclose(gap, 0.9 * delta if terminal_regret == "zero" else 0.0, atol=1e-5)
+    np.testing.assert_allclose(gap, _EXIT_KW["gamma"] * delta if terminal_regret == "zero" else 0.0, atol=1e-5)
     assert terminal_regret == "bootstrap" or abs(gap) > 1e-3
 
 
@@ -274,8 +270,8 @@ def test_with_a_zero_regret_after_termination_the_policy_learns_to_end_episodes(
     # grows towards the 0.1 / (1 − 0.9) = 1 of regret still to come.
     rad = RadPPO("MlpPolicy", gym.wrappers.TimeLimit(_Exit(), 20), ccer_weight_max=1.0, ccer_weight_ramp=0.0, **_EXIT_KW).learn(4096)
     ppo = PPO("MlpPolicy", gym.wrappers.TimeLimit(_Exit(), 20), **_EXIT_KW).learn(4096)
-    assert _leave_probability(rad) > 0.9
-    assert _leave_probability(ppo) < 0.5
+    assert _probability(rad, 0) > 0.9  # action 0: leave
+    assert _probability(ppo, 0) < 0.5
 
 
 # --------------------------------------------------------------------------- ground truth
